@@ -1,0 +1,61 @@
+"""Playing policies over a fixed, seeded set of starts, and the figures of a benchmark run."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+import twocars
+from twocars.config import GameConfig
+from twocars.starts import Start, StartFilter, sample_start
+
+Policy = Callable[[np.ndarray], float]
+
+
+def evaluation_starts(
+    config: GameConfig, n: int, seed: int, accept: StartFilter | None = None
+) -> list[Start]:
+    """``n`` starts from one seeded generator (the same seed gives the same set)."""
+    rng = np.random.default_rng(seed)
+    return [sample_start(config, rng, accept) for _ in range(n)]
+
+
+def play_games(
+    config: GameConfig, policies: Mapping[str, Policy], starts: Sequence[Start]
+) -> list[dict[str, Any]]:
+    """Play one game from each start; returns per game the outcome of every evader and
+    the game's length in steps."""
+    env = twocars.parallel_env(config=config)
+    games = []
+    for start in starts:
+        obs, _ = env.reset(options={"initial_state": start})
+        outcomes: dict[str, dict[str, Any]] = {}
+        while env.agents:
+            actions = {a: np.array([policies[a](obs[a])], np.float32) for a in env.agents}
+            obs, _, terms, truncs, infos = env.step(actions)
+            for a, info in infos.items():
+                if terms[a] or truncs[a]:
+                    outcomes[a] = info
+        games.append({"outcomes": outcomes, "steps": env._arena.steps})
+    return games
+
+
+def summarise(games: Sequence[dict[str, Any]], evaders: Sequence[str]) -> dict[str, float]:
+    """Capture rate, escape rate (target reached) and mean capture time, over evaders."""
+    captured, escaped, times = 0, 0, []
+    for game in games:
+        for e in evaders:
+            info = game["outcomes"][e]
+            if info["outcome"] == "captured":
+                captured += 1
+                times.append(info["time"])
+            elif info["outcome"] in ("reached_target", "opponents_out"):
+                escaped += 1
+    total = len(games) * len(evaders)
+    return {
+        "capture_rate": captured / total if total else float("nan"),
+        "escape_rate": escaped / total if total else float("nan"),
+        "mean_capture_time": float(np.mean(times)) if times else float("nan"),
+    }

@@ -1,0 +1,102 @@
+"""Env-steps per second of the 1v1 parallel env, beside MPE2's ``simple_tag_v3`` when installed.
+
+    python -m benchmarks.perf [--steps 100000] [--repeats 5] [--json out.json]
+
+Both envs are stepped with random actions drawn beforehand (so the timing is the env's, not
+the sampler's), resetting whenever a game ends; each figure is the median of ``--repeats``
+runs, measured in the same process, and the ratio compares the medians. MPE2's game is
+``simple_tag_v3`` with one adversary, one good agent and no obstacles, continuous actions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+import twocars
+from benchmarks.io import write_json_atomic
+
+
+def steps_per_second(make_env: Callable[[], Any], steps: int, seed: int = 0) -> float:
+    """Env-steps per second (one joint action = one env-step) with random actions."""
+    env = make_env()
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    table = {
+        a: rng.uniform(
+            env.action_space(a).low, env.action_space(a).high, (1024, *env.action_space(a).shape)
+        ).astype(np.float32)
+        for a in env.possible_agents
+    }
+    start = time.perf_counter()
+    for k in range(steps):
+        if not env.agents:
+            env.reset()
+        row = k % 1024
+        env.step({a: table[a][row] for a in env.agents})
+    elapsed = time.perf_counter() - start
+    env.close()
+    return steps / elapsed
+
+
+def mpe2_factory() -> Callable[[], Any] | None:
+    """MPE2 simple_tag 1v1 without obstacles, or None when mpe2 is not installed."""
+    try:
+        from mpe2 import simple_tag_v3
+    except ImportError:
+        return None
+    return lambda: simple_tag_v3.parallel_env(
+        num_good=1, num_adversaries=1, num_obstacles=0, max_cycles=500, continuous_actions=True
+    )
+
+
+def measure(steps: int, repeats: int) -> dict[str, Any]:
+    envs: dict[str, Callable[[], Any]] = {"twocars": twocars.parallel_env}
+    mpe2 = mpe2_factory()
+    if mpe2 is not None:
+        envs["mpe2_simple_tag"] = mpe2
+    runs: dict[str, list[float]] = {name: [] for name in envs}
+    for r in range(repeats):  # interleaved, so that load on the machine hits both alike
+        for name, make in envs.items():
+            runs[name].append(steps_per_second(make, steps, seed=r))
+    result: dict[str, Any] = {
+        "steps_per_run": steps,
+        "repeats": repeats,
+        "median_steps_per_s": {k: statistics.median(v) for k, v in runs.items()},
+        "runs": runs,
+    }
+    if mpe2 is not None:
+        med = result["median_steps_per_s"]
+        result["ratio_vs_mpe2"] = med["twocars"] / med["mpe2_simple_tag"]
+    return result
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--steps", type=int, default=100_000, help="env-steps per run")
+    parser.add_argument("--repeats", type=int, default=5, help="runs per env (median)")
+    parser.add_argument("--json", help="also write the result to this JSON file")
+    args = parser.parse_args(argv)
+    if args.steps < 1 or args.repeats < 1:
+        parser.error("--steps and --repeats must be >= 1")
+    result = measure(args.steps, args.repeats)
+    for name, value in result["median_steps_per_s"].items():
+        print(f"{name:>18}: {value:>10,.0f} env-steps/s (median of {args.repeats})")
+    if "ratio_vs_mpe2" in result:
+        print(f"{'ratio':>18}: {result['ratio_vs_mpe2']:.1f}x MPE2")
+    else:
+        print("mpe2 not installed (pip install 'twocars[peers]'): no ratio")
+    if args.json:
+        write_json_atomic(args.json, result)
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,53 @@
+"""twocars: Givigi, Schwartz & Lu's (2010) pursuit-evasion game of two cars as a benchmark.
+
+``import twocars`` registers ``twocars/PursuitEvasion-v0`` in PettingZoo's registry and the
+single-agent views ``twocars/Pursuer-v0`` and ``twocars/Evader-v0`` in Gymnasium's.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import pettingzoo
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from twocars.config import PRESETS, GameConfig, make_config
+from twocars.env import PursuitEvasionEnv
+from twocars.starts import NAMED_STARTS, PAPER_TEST_START
+
+__version__ = "0.1.0"
+__all__ = [
+    "NAMED_STARTS",
+    "PAPER_TEST_START",
+    "PRESETS",
+    "GameConfig",
+    "PursuitEvasionEnv",
+    "env",
+    "make_config",
+    "parallel_env",
+]
+
+
+def parallel_env(**kwargs: Any) -> PursuitEvasionEnv:
+    """The parallel env; keyword arguments as ``PursuitEvasionEnv`` (config fields,
+    ``preset``, ``render_mode``, ``max_cycles``, ``start_filter``)."""
+    return PursuitEvasionEnv(**kwargs)
+
+
+def env(**kwargs: Any) -> Any:
+    """The AEC env, through PettingZoo's ``parallel_to_aec``."""
+    return parallel_to_aec(parallel_env(**kwargs))
+
+
+def _register() -> None:
+    if "twocars/PursuitEvasion-v0" not in pettingzoo.parallel_registry:
+        pettingzoo.register("parallel", "twocars/PursuitEvasion-v0", entry_point=parallel_env)
+        pettingzoo.register("aec", "twocars/PursuitEvasion-v0", entry_point=env)
+    for name, cls in (("Pursuer", "PursuerEnv"), ("Evader", "EvaderEnv")):
+        env_id = f"twocars/{name}-v0"
+        if env_id not in gymnasium.registry:
+            gymnasium.register(env_id, entry_point=f"twocars.single_agent:{cls}")
+
+
+_register()

@@ -1,0 +1,212 @@
+"""The game core: a pymunk world of cars, walls and a target. Knows nothing of PettingZoo.
+
+Each car is a kinematic body with a sensor disc of radius l/2 moving by the kinematics of
+Eqs 19-20, ``x' = V cos(theta), y' = V sin(theta), theta' = (V/R) delta``. The steering delta
+is held for one step of ``dt`` seconds; the car then travels an exact circular arc, which
+pymunk integrates exactly because each step the body is given the arc's chord velocity and
+the turn rate. The space steps once per joint action. pymunk's collision handlers detect:
+
+- capture: a pursuer's disc touches an evader's disc (distance < l, Eq. 24);
+- the target reached: an evader's disc touches the target's disc;
+- leaving the arena: a car's centre crosses the arena's rectangle (the walls are segments
+  offset outward by the car radius, so the disc touches them exactly then).
+
+Cars are indexed pursuers first, then evaders. A car that is out of the game (captured,
+arrived, left) is removed from the space and keeps its last pose.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import pymunk
+
+from twocars.config import GameConfig
+
+Pose = tuple[float, float, float]
+
+PURSUER, EVADER, TARGET, WALL = 1, 2, 3, 4  # pymunk collision types
+# The properties' setters, called directly: Body.__setattr__ is a Python-level hook (hot path)
+_set_velocity = pymunk.Body.velocity.fset
+_set_angular_velocity = pymunk.Body.angular_velocity.fset
+_CATEGORY = {PURSUER: 0b0001, EVADER: 0b0010, TARGET: 0b0100, WALL: 0b1000}
+_MASK = {PURSUER: 0b1010, EVADER: 0b1101, TARGET: 0b0010, WALL: 0b0011}  # whom each touches
+
+
+@dataclass
+class Events:
+    """What happened during one step (car indices)."""
+
+    captures: list[tuple[int, int]] = field(default_factory=list)
+    """(pursuer, evader) pairs: the evader was captured by that pursuer."""
+    reached: list[int] = field(default_factory=list)
+    """Evaders that reached the target."""
+    left: list[int] = field(default_factory=list)
+    """Cars that left the arena."""
+
+
+class Arena:
+    """The pymunk world of one game. ``reset`` places the cars, ``step`` moves them."""
+
+    def __init__(self, config: GameConfig) -> None:
+        self.config = config
+        n_p, n_e = config.n_pursuers, config.n_evaders
+        self.n_pursuers = n_p
+        self.n_cars = n_p + n_e
+        self.speed = [config.pursuer_speed] * n_p + [config.evader_speed] * n_e
+        self.max_turn = [config.pursuer_turn_rate] * n_p + [config.evader_turn_rate] * n_e
+        self.x = [0.0] * self.n_cars
+        self.y = [0.0] * self.n_cars
+        self.heading = [0.0] * self.n_cars
+        self.turn = [0.0] * self.n_cars  # turn rate applied during the last step, rad/s
+        self.alive = [False] * self.n_cars
+        self.live: list[int] = []
+        self.steps = 0
+        self._pending: list[tuple[int, int, int]] = []  # (kind, a, b) from the handlers
+        self.space: pymunk.Space | None = None
+
+    # ---- world ----------------------------------------------------------------------------
+    def _build(self) -> None:
+        cfg = self.config
+        space = pymunk.Space()
+        self._shape_car: dict[pymunk.Shape, int] = {}
+        self.bodies: list[pymunk.Body] = []
+        self.shapes: list[pymunk.Circle] = []
+        for i in range(self.n_cars):
+            kind = PURSUER if i < self.n_pursuers else EVADER
+            body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            shape = _sensor(pymunk.Circle(body, cfg.car_radius), kind)
+            self.bodies.append(body)
+            self.shapes.append(shape)
+            self._shape_car[shape] = i
+        static = space.static_body
+        if cfg.target is not None:
+            space.add(_sensor(pymunk.Circle(static, cfg.target_radius, cfg.target), TARGET))
+        r = cfg.car_radius
+        x0, y0, x1, y1 = cfg.arena
+        x0, y0, x1, y1 = x0 - r, y0 - r, x1 + r, y1 + r
+        corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        for a, b in zip(corners, corners[1:] + corners[:1], strict=True):
+            space.add(_sensor(pymunk.Segment(static, a, b, 0.0), WALL))
+        space.on_collision(PURSUER, EVADER, begin=self._begin, data=PURSUER)
+        space.on_collision(EVADER, TARGET, begin=self._begin, data=TARGET)
+        space.on_collision(PURSUER, WALL, begin=self._begin, data=WALL)
+        space.on_collision(EVADER, WALL, begin=self._begin, data=WALL)
+        self.space = space
+
+    def _begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, kind: int) -> None:
+        a, b = arbiter.shapes
+        self._pending.append((kind, self._shape_car.get(a, -1), self._shape_car.get(b, -1)))
+
+    def reset(self, poses: Sequence[Pose]) -> None:
+        """Start a game with car i at ``poses[i]`` = (x, y, heading)."""
+        if len(poses) != self.n_cars:
+            raise ValueError(f"expected {self.n_cars} poses, got {len(poses)}")
+        if self.space is None:
+            self._build()
+        for i in list(self.live):  # out of the space: a car re-enters with no contacts
+            self.remove(i)
+        self._pending.clear()
+        self.steps = 0
+        for i, (x, y, th) in enumerate(poses):
+            self.x[i], self.y[i], self.heading[i], self.turn[i] = float(x), float(y), float(th), 0.0
+            body = self.bodies[i]
+            body.position = (self.x[i], self.y[i])
+            body.angle = self.heading[i]
+            self.space.add(body, self.shapes[i])  # type: ignore[union-attr]
+            self.alive[i] = True
+        self.live = list(range(self.n_cars))
+
+    def step(self, steering: Sequence[float]) -> Events | None:
+        """Move every live car for one ``dt`` with steering ``steering[i]`` in [-1, 1].
+
+        Returns the step's ``Events``, or None when nothing happened.
+        """
+        dt = self.config.dt
+        bodies, heading, turn = self.bodies, self.heading, self.turn
+        for i in self.live:
+            w = self.max_turn[i] * steering[i]  # Eqs 19-20: theta' = (V / R) delta
+            half = 0.5 * w * dt
+            v = self.speed[i] * (math.sin(half) / half if half != 0.0 else 1.0)
+            chord = heading[i] + half  # the arc's chord: exact for a constant delta
+            body = bodies[i]
+            _set_velocity(body, (v * math.cos(chord), v * math.sin(chord)))
+            _set_angular_velocity(body, w)
+            turn[i] = w
+        self.space.step(dt)  # type: ignore[union-attr]
+        self.steps += 1
+        x, y = self.x, self.y
+        for i in self.live:
+            body = bodies[i]
+            x[i], y[i] = body.position
+            heading[i] = body.angle
+        if not self._pending:
+            return None
+        return self._resolve()
+
+    def _resolve(self) -> Events:
+        """Turn the handlers' reports into events; capture first, then target, then walls."""
+        events = Events()
+        pending = sorted(self._pending)
+        self._pending.clear()
+        out: set[int] = set()
+        for kind, a, b in pending:
+            if kind == PURSUER and b not in out and self.alive[a] and self.alive[b]:
+                events.captures.append((a, b))
+                out.add(b)
+        for kind, a, _ in pending:
+            if kind == TARGET and a not in out and self.alive[a]:
+                events.reached.append(a)
+                out.add(a)
+        for kind, a, _ in pending:
+            if kind == WALL and a not in out and self.alive[a]:
+                events.left.append(a)
+                out.add(a)
+        for i in out:
+            self.remove(i)
+        return events
+
+    def remove(self, i: int) -> None:
+        """Take car i out of the game (it keeps its last pose)."""
+        if self.alive[i]:
+            self.alive[i] = False
+            self.turn[i] = 0.0
+            self.live.remove(i)
+            self.space.remove(self.bodies[i], self.shapes[i])  # type: ignore[union-attr]
+
+    def pose(self, i: int) -> Pose:
+        return (self.x[i], self.y[i], self.heading[i])
+
+    @property
+    def time(self) -> float:
+        """Game time, s."""
+        return self.steps * self.config.dt
+
+    # ---- pickling: the space holds callbacks, so rebuild it from the state ----------------
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        for key in ("space", "bodies", "shapes", "_shape_car"):
+            state.pop(key, None)
+        state["_pending"] = []
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self.space = None
+        alive, live, steps, turn = list(self.alive), list(self.live), self.steps, list(self.turn)
+        self.live, self.alive = [], [False] * self.n_cars
+        self.reset([self.pose(i) for i in range(self.n_cars)])
+        for i in range(self.n_cars):
+            if not alive[i]:
+                self.remove(i)
+        self.live, self.steps, self.turn = live, steps, turn
+
+
+def _sensor(shape: pymunk.Shape, kind: int) -> pymunk.Shape:
+    shape.sensor = True
+    shape.collision_type = kind
+    shape.filter = pymunk.ShapeFilter(categories=_CATEGORY[kind], mask=_MASK[kind])
+    return shape

@@ -1,0 +1,190 @@
+"""Every parameter of the game, in one typed, frozen config with units.
+
+The defaults are the paper's (Givigi, Schwartz & Lu 2010, Section 7; PAPER_NOTES section 1):
+preset ``"paper"``. ``GameConfig.from_kwargs`` and ``make_config`` reject unknown keys and
+invalid values with a ``ValueError`` that names the field.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+Point = tuple[float, float]
+Rect = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class GameConfig:
+    """The game of two cars with a target, as the paper plays it.
+
+    Lengths are in arena pixels (px), times in seconds (s), angles in radians.
+    """
+
+    n_pursuers: int = 1
+    """Number of pursuers (>= 1): agents ``pursuer_0`` ... ."""
+    n_evaders: int = 1
+    """Number of evaders (>= 1): agents ``evader_0`` ... ."""
+    pursuer_speed: float = 19.800
+    """Pursuer's constant forward speed V_p, px/s (Section 7)."""
+    pursuer_turn_rate: float = 0.1969
+    """Pursuer's maximum turn rate V_p / R_p, rad/s, reached at |delta| = 1 (Section 7)."""
+    evader_speed: float = 11.235
+    """Evader's constant forward speed V_e, px/s (Section 7)."""
+    evader_turn_rate: float = 0.2285
+    """Evader's maximum turn rate V_e / R_e, rad/s (Section 7)."""
+    dt: float = 0.09
+    """Sampling period: one joint action lasts dt seconds, s (Section 6)."""
+    arena: Rect = (11.0, 25.0, 223.0, 202.0)
+    """Arena rectangle (x_min, y_min, x_max, y_max), px (Fig. 4; PAPER_NOTES decision)."""
+    target: Point | None = (200.0, 113.0)
+    """Evader's target (x, y), px, or None for the classic game of two cars (Eq. 25)."""
+    capture_radius: float = 10.0
+    """Capture distance l of Eq. 24, px. The cars are discs of radius l/2; capture is when
+    the discs touch (PAPER_NOTES decision)."""
+    target_radius: float = 5.0
+    """Radius of the target disc, px: the evader reaches the target when its disc touches
+    it, i.e. within l/2 + target_radius of the target's centre (10 px by default)."""
+    max_cycles: int = 500
+    """Steps before the game is truncated (time out): 500 steps = 45 s by default."""
+    capture_reward: float = 1.0
+    """Terminal reward to every pursuer when an evader is captured (and minus it to that
+    evader)."""
+    loss_reward: float = -1.0
+    """Terminal reward to a car that leaves the arena, and to every pursuer when an evader
+    reaches the target."""
+    reward_far: float | None = None
+    """Distance at which the 'near' set of Eq. 45 falls to 0, px; None: the arena diagonal."""
+    start_margin: float = 10.0
+    """Sampled starts keep every car's centre at least this far inside the walls, px."""
+    start_min_distance: float = 30.0
+    """Sampled starts keep every pursuer at least this far from every evader, px."""
+
+    def __post_init__(self) -> None:
+        for name in ("n_pursuers", "n_evaders", "max_cycles"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        for name in (
+            "pursuer_speed",
+            "pursuer_turn_rate",
+            "evader_speed",
+            "evader_turn_rate",
+            "dt",
+            "capture_radius",
+            "target_radius",
+        ):
+            _positive(name, getattr(self, name))
+        for name in ("capture_reward", "loss_reward"):
+            _finite(name, getattr(self, name))
+        for name in ("start_margin", "start_min_distance"):
+            _finite(name, getattr(self, name))
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if self.reward_far is not None:
+            _positive("reward_far", self.reward_far)
+            if self.reward_far <= self.capture_radius:
+                raise ValueError(
+                    f"reward_far ({self.reward_far}) must exceed capture_radius "
+                    f"({self.capture_radius})"
+                )
+        if len(self.arena) != 4:
+            raise ValueError(f"arena must be (x_min, y_min, x_max, y_max), got {self.arena!r}")
+        for v in self.arena:
+            _finite("arena", v)
+        x0, y0, x1, y1 = self.arena
+        if x1 <= x0 or y1 <= y0:
+            raise ValueError(f"arena must have x_max > x_min and y_max > y_min, got {self.arena}")
+        if self.target is not None:
+            if len(self.target) != 2:
+                raise ValueError(f"target must be (x, y) or None, got {self.target!r}")
+            tx, ty = self.target
+            _finite("target", tx)
+            _finite("target", ty)
+            if not (x0 < tx < x1 and y0 < ty < y1):
+                raise ValueError(f"target {self.target} lies outside the arena {self.arena}")
+        if 2 * self.start_margin >= min(x1 - x0, y1 - y0):
+            raise ValueError(f"start_margin {self.start_margin} leaves no room in {self.arena}")
+        if self.pursuer_speed * self.dt > self.capture_radius / 2:
+            raise ValueError(
+                f"dt ({self.dt} s) is too long: a pursuer would move "
+                f"{self.pursuer_speed * self.dt:.3g} px per step, more than half the capture "
+                f"radius ({self.capture_radius} px), and could pass through an evader"
+            )
+
+    # ---- derived quantities -------------------------------------------------------------
+    @property
+    def pursuer_turn_radius(self) -> float:
+        """R_p = V_p / (V_p / R_p), px (100.56 px for the paper)."""
+        return self.pursuer_speed / self.pursuer_turn_rate
+
+    @property
+    def evader_turn_radius(self) -> float:
+        """R_e, px (49.17 px for the paper)."""
+        return self.evader_speed / self.evader_turn_rate
+
+    @property
+    def car_radius(self) -> float:
+        """Each car is a disc of radius l/2, px."""
+        return self.capture_radius / 2
+
+    @property
+    def diagonal(self) -> float:
+        """Length of the arena's diagonal, px."""
+        x0, y0, x1, y1 = self.arena
+        return math.hypot(x1 - x0, y1 - y0)
+
+    @property
+    def agents(self) -> list[str]:
+        """Agent names in PettingZoo order: pursuers first, then evaders."""
+        return [f"pursuer_{i}" for i in range(self.n_pursuers)] + [
+            f"evader_{i}" for i in range(self.n_evaders)
+        ]
+
+    def replace(self, **changes: Any) -> GameConfig:
+        """A copy with some fields changed; unknown keys raise ``ValueError``."""
+        return GameConfig.from_kwargs(**{**self.to_dict(), **changes})
+
+    def to_dict(self) -> dict[str, Any]:
+        """The parameters as a plain dict (JSON-serialisable)."""
+        return {f: getattr(self, f) for f in FIELDS}
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> GameConfig:
+        """Build a config; an unknown key raises ``ValueError`` listing the valid ones."""
+        unknown = sorted(set(kwargs) - set(FIELDS))
+        if unknown:
+            raise ValueError(f"unknown config keys {unknown}; valid keys: {list(FIELDS)}")
+        for key in ("arena", "target"):
+            if isinstance(kwargs.get(key), list):
+                kwargs[key] = tuple(kwargs[key])
+        return cls(**kwargs)
+
+
+def _finite(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ValueError(f"{name} must be a finite number, got {value!r}")
+
+
+def _positive(name: str, value: Any) -> None:
+    _finite(name, value)
+    if value <= 0:
+        raise ValueError(f"{name} must be > 0, got {value!r}")
+
+
+FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(GameConfig))
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "classic": {"target": None},
+}
+"""Named configurations: ``paper`` (Section 7) and ``classic`` (no target, Eq. 25)."""
+
+
+def make_config(preset: str = "paper", **overrides: Any) -> GameConfig:
+    """The config of a named preset with some fields overridden."""
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; valid presets: {sorted(PRESETS)}")
+    return GameConfig.from_kwargs(**{**PRESETS[preset], **overrides})

@@ -1,0 +1,101 @@
+"""Shortest paths of a Dubins car (constant speed, bounded turn radius R) to a point.
+
+From pose (x, y, theta) to a point T with free final heading, the shortest path is a turn
+at the minimum radius followed by a straight line (type CS), or for points close beside the
+car two turns (CC). ``cs_path`` gives the CS path in each turning direction: the turning
+circle's centre is c = p + sigma R (-sin theta, cos theta) (sigma = +1 left, -1 right); if T is
+outside it, the straight leaves the circle at the tangent point, after an arc of alpha. A
+point inside one circle is always outside the other, so one CS path always exists.
+"""
+
+from __future__ import annotations
+
+import math
+
+TAU = 2.0 * math.pi
+
+
+def cs_path(
+    x: float, y: float, theta: float, radius: float, tx: float, ty: float, sigma: int
+) -> tuple[float, float] | None:
+    """(arc angle alpha in [0, 2 pi), straight length) of the CS path turning ``sigma``,
+    or None if T lies inside that turning circle."""
+    cx = x - sigma * radius * math.sin(theta)
+    cy = y + sigma * radius * math.cos(theta)
+    dc = math.hypot(tx - cx, ty - cy)
+    if dc < radius:
+        return None
+    beta = math.atan2(ty - cy, tx - cx)
+    gamma = math.acos(radius / dc) if dc > 0 else 0.0
+    final_heading = beta - sigma * (gamma - math.pi / 2)
+    alpha = (sigma * (final_heading - theta)) % TAU
+    if alpha > TAU - 1e-9:  # already on the tangent: no turn
+        alpha = 0.0
+    return alpha, math.sqrt(max(dc * dc - radius * radius, 0.0))
+
+
+def shortest_cs(
+    x: float, y: float, theta: float, radius: float, tx: float, ty: float
+) -> tuple[float, int, float]:
+    """(length, sigma, alpha) of the shorter CS path to (tx, ty)."""
+    best: tuple[float, int, float] | None = None
+    for sigma in (1, -1):
+        path = cs_path(x, y, theta, radius, tx, ty, sigma)
+        if path is not None:
+            length = radius * path[0] + path[1]
+            if best is None or length < best[0]:
+                best = (length, sigma, path[0])
+    assert best is not None, "a point is outside at least one turning circle"
+    return best
+
+
+def arc_inside(
+    x: float,
+    y: float,
+    theta: float,
+    radius: float,
+    sigma: int,
+    alpha: float,
+    rect: tuple[float, float, float, float],
+) -> bool:
+    """Whether the arc from (x, y, theta), turning ``sigma`` through ``alpha``, stays inside
+    ``rect`` = (x_min, y_min, x_max, y_max): its end and every extreme point it sweeps."""
+    x0, y0, x1, y1 = rect
+    cx = x - sigma * radius * math.sin(theta)
+    cy = y + sigma * radius * math.cos(theta)
+    start = math.atan2(y - cy, x - cx)
+    end = start + sigma * alpha
+    ex, ey = cx + radius * math.cos(end), cy + radius * math.sin(end)
+    if not (x0 <= ex <= x1 and y0 <= ey <= y1):
+        return False
+    lo, hi = (start, end) if sigma > 0 else (end, start)
+    k = math.ceil(lo / (math.pi / 2))
+    while k * math.pi / 2 <= hi:  # the circle's leftmost, lowest, ... points on the arc
+        px = cx + radius * round(math.cos(k * math.pi / 2))
+        py = cy + radius * round(math.sin(k * math.pi / 2))
+        if not (x0 <= px <= x1 and y0 <= py <= y1):
+            return False
+        k += 1
+    return True
+
+
+def best_cs_inside(
+    x: float,
+    y: float,
+    theta: float,
+    radius: float,
+    tx: float,
+    ty: float,
+    rect: tuple[float, float, float, float],
+) -> tuple[float, int, float, bool]:
+    """(length, sigma, alpha, inside) of the shortest CS path to (tx, ty) that stays inside
+    ``rect`` (the straight part joins two points of a convex rectangle, so only the arc can
+    leave it); if none stays inside, the shortest one with ``inside=False``."""
+    options = []
+    for sigma in (1, -1):
+        path = cs_path(x, y, theta, radius, tx, ty, sigma)
+        if path is not None:
+            inside = arc_inside(x, y, theta, radius, sigma, path[0], rect)
+            options.append((not inside, radius * path[0] + path[1], sigma, path[0]))
+    outside, length, sigma, alpha = min(options)
+    return length, sigma, alpha, not outside

@@ -1,0 +1,421 @@
+"""The PettingZoo parallel env: a thin shell mapping the game core to dicts and spaces."""
+
+from __future__ import annotations
+
+import math
+import warnings
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from twocars.arena import Arena, Events
+from twocars.config import GameConfig, make_config
+from twocars.observation import bounds, index, rate_bound, relative
+from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
+from twocars.starts import Start, StartFilter, sample_start, validate_start
+
+_F32 = np.float32
+_D, _T = (int(k) for k in index("distance", "target_distance"))
+End = tuple[str, tuple[float, float]]  # (outcome, point) of a car whose game ended
+
+
+class PursuitEvasionEnv(ParallelEnv):
+    """Givigi, Schwartz & Lu's game of two cars with a target, for any number of cars.
+
+    ## Description
+    Pursuers chase evaders in the camera's rectangle (11, 25)-(223, 202) px. Every car moves
+    at a constant speed and steers with delta in [-1, 1] (Eqs 19-20): the pursuer is faster
+    (19.8 px/s against 11.235), the evader turns sharper (radius 49.17 px against 100.56).
+    An evader is captured when a pursuer's disc touches its own (centres within l = 10 px,
+    Eq. 24) and wins when it reaches the target (200, 113). In the classic game of two cars
+    (``target=None``) the evader just survives as long as it can (Eq. 25). pymunk moves the
+    cars and detects every contact; the space steps once per joint action of dt = 0.09 s.
+
+    ## Agents
+    ``pursuer_0 .. pursuer_{P-1}`` then ``evader_0 .. evader_{E-1}``. Each pursuer chases the
+    nearest live evader; each evader watches its nearest live pursuer. A captured, arrived or
+    departed evader leaves ``agents``; a pursuer stays while an evader remains (unless it
+    leaves the arena). For an evader that no learner drives, ``twocars.policies.seek_target``
+    is the paper's law (``flee`` without a target).
+
+    ## Action Space
+    ``Box(-1, 1, (1,), float32)`` per agent: the steering delta, +1 turning left (counter-
+    clockwise) at the car's maximum rate. Finite values outside [-1, 1] are clipped. NaN or
+    infinite values, a wrong shape, a missing action, or an action for an unknown or finished
+    agent raise ``ValueError`` naming the agent. ``twocars.wrappers.DiscreteSteering`` gives
+    a discrete set of steering values.
+
+    ## Observation Space
+    A float32 vector per agent, the car relative to its opponent and the target (paper
+    defaults; pick entries by name with ``twocars.observation.index``):
+
+    | index | name | unit | bounds | meaning |
+    |---|---|---|---|---|
+    |  0 | eps | rad | [-pi, pi] | own heading minus the bearing of the opponent (> 0: opponent to the right); the paper's epsilon |
+    |  1 | eps_dot | rad/s | [-6.44, 6.44] | rate of eps, from the current velocities and turn rates (clipped) |
+    |  2 | x_rel | px | [-286, 286] | opponent's x' in the own frame of Eqs 21-23 (to the left of the heading) |
+    |  3 | y_rel | px | [-286, 286] | opponent's y' in the own frame (along the heading) |
+    |  4 | psi | rad | [-pi, pi] | opponent's heading minus own (psi of Eq. 23 for a pursuer) |
+    |  5 | distance | px | [0, 286] | distance D to the opponent (Eq. 42) |
+    |  6 | distance_rate | px/s | [-31.0, 31.0] | rate of D (Eq. 44), from the current velocities |
+    |  7 | target_angle | rad | [-pi, pi] | own heading minus the bearing of the target (0 without target) |
+    |  8 | target_distance | px | [0, 286] | own distance to the target (0 without target) |
+    |  9 | opponent_target_distance | px | [0, 286] | opponent's distance to the target (0 without target) |
+    | 10 | x | px | [1, 233] | own x |
+    | 11 | y | px | [15, 212] | own y |
+    | 12 | heading | rad | [-pi, pi] | own heading, counter-clockwise from the x-axis |
+
+    ## Rewards
+    Pursuer, each step: the paper's reinforcement r = min[mu_closing(D_dot), mu_near(D)] of
+    Eq. 45 in [0, 1] for the evader it chased (``twocars.rewards``), plus the terminal terms
+    ``capture_reward`` (+1) for each capture, ``loss_reward`` (-1) for each evader reaching
+    the target and ``loss_reward`` if it leaves the arena itself.
+    Evader, each step: 0.5 x (its gain in distance from the nearest pursuer) / ((V_p + V_e) dt)
+    + 0.5 x (its progress to the target) / (V_e dt) (without a target, the first term alone),
+    plus -``capture_reward`` when captured, -``loss_reward`` (+1) at the target,
+    ``loss_reward`` (-1) when it leaves the arena, and +``capture_reward`` on time out in the
+    classic game.
+
+    ## Starting State
+    ``reset(seed=s)`` samples a start meeting the paper's conditions 1 and 2 (the evader
+    nearer the target, in front of the pursuer; ``twocars.starts``) and the optional
+    ``start_filter`` (condition 3). ``options={"initial_state": {"pursuer_0": (x, y,
+    heading_rad), ...}}`` gives an exact start, ``options={"initial_state": "paper_test"}``
+    the paper's test start.
+
+    ## Episode End
+    Termination (the game is decided for that agent): an evader is captured, reaches the
+    target or leaves the arena; a pursuer leaves the arena; the remaining agents when no
+    evader (or no pursuer) is left. Truncation: every remaining agent after ``max_cycles``
+    steps (time out). The final info of an agent holds ``outcome`` (``"captured"``,
+    ``"reached_target"``, ``"left_arena"``, ``"time_out"``, ``"opponents_out"``), ``time``
+    (s) and ``point`` (the evader's position for a capture, else the car's own). Every info
+    holds ``pose`` = (x, y, heading) in px and rad.
+
+    ## Arguments
+    ``PursuitEvasionEnv(config=None, *, preset="paper", render_mode=None, max_cycles=None,
+    start_filter=None, **overrides)``: any ``GameConfig`` field as an override
+    (``n_pursuers=2``, ``target=None``, ...). ``render_mode``: ``"human"`` or ``"rgb_array"``
+    (pygame-ce, ``pip install twocars[render]``).
+
+    ## Version History
+    - v0: initial release.
+
+    ## Example
+    >>> import twocars
+    >>> env = twocars.parallel_env()
+    >>> obs, infos = env.reset(seed=0)
+    >>> while env.agents:
+    ...     actions = {a: env.action_space(a).sample() for a in env.agents}
+    ...     obs, rewards, terminations, truncations, infos = env.step(actions)
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "name": "twocars_pursuit_evasion_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 11,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        config: GameConfig | None = None,
+        *,
+        preset: str = "paper",
+        render_mode: str | None = None,
+        max_cycles: int | None = None,
+        start_filter: StartFilter | None = None,
+        **overrides: Any,
+    ) -> None:
+        if config is None:
+            config = make_config(preset, **overrides)
+        elif overrides:
+            config = config.replace(**overrides)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"unknown render_mode {render_mode!r}; valid: {self.metadata['render_modes']}"
+            )
+        self.config = config
+        self.render_mode = render_mode
+        self.max_cycles = config.max_cycles if max_cycles is None else int(max_cycles)
+        self.start_filter = start_filter
+        self.possible_agents = config.agents
+        self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
+        low, high = bounds(config)
+        self.observation_spaces = {
+            a: spaces.Box(low, high, dtype=_F32) for a in self.possible_agents
+        }
+        self.action_spaces = {
+            a: spaces.Box(-1.0, 1.0, (1,), dtype=_F32) for a in self.possible_agents
+        }
+        self.agents: list[str] = []
+        self._arena = Arena(config)
+        self._rng = np.random.default_rng()
+        self._n_p = config.n_pursuers
+        self._names = self.possible_agents
+        self._target = config.target
+        self._rate_max = rate_bound(config)
+        self._car_radius = config.car_radius
+        self._c = closing_speed(config)
+        self._far = reinforcement_far(config)
+        self._opponent = [0] * len(self._names)  # whom each car chases or watches
+        self._one_on_one = len(self._names) == 2  # then the pairing never changes
+        self._captures = 0
+        self._reached = 0
+        self._capture_point = (0.0, 0.0)
+        self._renderer: Any = None
+
+    # ---- spaces -------------------------------------------------------------------------
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self.observation_spaces[self._check_name(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        return self.action_spaces[self._check_name(agent)]
+
+    def _check_name(self, agent: str) -> str:
+        if agent not in self.agent_name_mapping:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
+
+    # ---- reset --------------------------------------------------------------------------
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        options = dict(options or {})
+        initial = options.pop("initial_state", None)
+        if options:  # the ecosystem's checkers pass arbitrary options: warn, do not fail
+            warnings.warn(
+                f"ignoring unknown reset options {sorted(options)}; valid: ['initial_state']",
+                stacklevel=2,
+            )
+        if initial is None:
+            start = sample_start(self.config, self._rng, self.start_filter)
+        else:
+            start = validate_start(self.config, initial)
+        self.start: Start = start
+        self._arena.reset([start[a] for a in self._names])
+        self.agents = list(self._names)
+        self._captures = self._reached = 0
+        self._capture_point = (0.0, 0.0)
+        self._assign()
+        if self.render_mode is not None:  # start the trails now; draw only when asked
+            self._make_renderer().reset(self)
+        self._raw = [self._relative(i) for i in range(len(self._names))]
+        obs = {a: np.array(self._raw[i], dtype=_F32) for i, a in enumerate(self._names)}
+        infos = {a: {"pose": self._arena.pose(i)} for i, a in enumerate(self._names)}
+        if self.render_mode == "human":
+            self.render()
+        return obs, infos
+
+    # ---- step ---------------------------------------------------------------------------
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """One joint action: the physics, then the game's bookkeeping."""
+        if not self.agents:
+            raise RuntimeError("step() on a finished game: call reset() first")
+        arena, names = self._arena, self._names
+        if len(actions) != len(self.agents):
+            self._check_action_keys(actions)
+        playing = list(arena.live)
+        steering = [0.0] * len(names)
+        for i in playing:
+            steering[i] = _steering(names[i], actions)
+        events = arena.step(steering)  # the physics: one space.step(dt)
+
+        before, raw = self._raw, self._raw[:]  # observations relative to the same opponents
+        for i in playing:
+            raw[i] = self._relative(i)
+        self._raw = raw
+        rewards = self._rewards(playing, before, raw)
+        ended = {} if events is None else self._apply_events(events, rewards)
+        if arena.steps >= self.max_cycles:  # time limit: truncation, not termination
+            self._time_out(rewards, ended)
+        x, y, heading = arena.x, arena.y, arena.heading
+        infos = {names[i]: {"pose": (x[i], y[i], heading[i])} for i in playing}
+        if ended:
+            terminations, truncations = self._finish(playing, ended, infos)
+        else:
+            terminations = dict.fromkeys(self.agents, False)
+            truncations = dict.fromkeys(self.agents, False)
+        if not self._one_on_one and arena.live and self._assign():
+            for i in arena.live:  # some opponents changed: observe the new ones
+                raw[i] = self._relative(i)
+        obs = {names[i]: np.array(raw[i], dtype=_F32) for i in playing}
+        if self.render_mode is not None:
+            self._record_and_show()
+        return obs, rewards, terminations, truncations, infos
+
+    def _record_and_show(self) -> None:
+        if self._renderer is not None:
+            self._renderer.record(self)
+        if self.render_mode == "human":
+            self.render()
+
+    def _rewards(
+        self, playing: list[int], before: list[tuple[float, ...]], after: list[tuple[float, ...]]
+    ) -> dict[str, float]:
+        """Step rewards from the observations before and after the step, relative to the same
+        opponents: Eq. 45 for pursuers, progress for evaders (``twocars.rewards``)."""
+        cfg, names, n_p = self.config, self._names, self._n_p
+        c, near, far, dt = self._c, cfg.capture_radius, self._far, cfg.dt
+        no_target = self._target is None
+        rewards: dict[str, float] = {}
+        for i in playing:
+            d0, d1 = before[i][_D], after[i][_D]
+            if i < n_p:  # Eqs 43-45: DeltaD over the step, D_dot = DeltaD / dt
+                rewards[names[i]] = reinforcement(d1, (d1 - d0) / dt, c, near, far)
+            else:
+                target_change = None if no_target else after[i][_T] - before[i][_T]
+                rewards[names[i]] = evader_progress(d1 - d0, target_change, cfg)
+        return rewards
+
+    def _apply_events(self, events: Events, rewards: dict[str, float]) -> dict[int, End]:
+        """Terminal rewards and outcomes of a step's captures, arrivals and departures."""
+        cfg, names, arena, n_p = self.config, self._names, self._arena, self._n_p
+        ended: dict[int, End] = {}
+        pursuers = [i for i in range(n_p) if names[i] in rewards]
+        for _, e in events.captures:
+            self._capture_point = (arena.x[e], arena.y[e])
+            ended[e] = ("captured", self._capture_point)
+            rewards[names[e]] -= cfg.capture_reward
+            for i in pursuers:
+                rewards[names[i]] += cfg.capture_reward
+            self._captures += 1
+        for e in events.reached:
+            ended[e] = ("reached_target", (arena.x[e], arena.y[e]))
+            rewards[names[e]] -= cfg.loss_reward
+            for i in pursuers:
+                rewards[names[i]] += cfg.loss_reward
+            self._reached += 1
+        for i in events.left:
+            ended[i] = ("left_arena", (arena.x[i], arena.y[i]))
+            rewards[names[i]] += cfg.loss_reward
+        live = arena.live
+        if not any(i >= n_p for i in live):  # no evader left: the game is decided
+            outcome = self._pursuer_outcome()
+            for i in live:  # a capture's point is the interception point, the evader's
+                point = self._capture_point if outcome == "captured" else (arena.x[i], arena.y[i])
+                ended[i] = (outcome, point)
+        elif not any(i < n_p for i in live):  # no pursuer left: the evaders win
+            for i in live:
+                ended[i] = ("opponents_out", (arena.x[i], arena.y[i]))
+        return ended
+
+    def _time_out(self, rewards: dict[str, float], ended: dict[int, End]) -> None:
+        arena, n_p = self._arena, self._n_p
+        for i in arena.live:
+            if i not in ended:
+                ended[i] = ("time_out", (arena.x[i], arena.y[i]))
+                if i >= n_p and self._target is None:  # survived the classic game
+                    rewards[self._names[i]] += self.config.capture_reward
+
+    def _finish(
+        self, playing: list[int], ended: dict[int, End], infos: dict[str, dict[str, Any]]
+    ) -> tuple[dict[str, bool], dict[str, bool]]:
+        """Terminations, truncations and final infos; the finished agents leave the game."""
+        arena, names = self._arena, self._names
+        terminations, truncations = {}, {}
+        for i in playing:
+            end = ended.get(i)
+            name = names[i]
+            terminations[name] = end is not None and end[0] != "time_out"
+            truncations[name] = end is not None and end[0] == "time_out"
+            if end is not None:
+                infos[name].update(outcome=end[0], point=end[1], time=arena.time)
+                arena.remove(i)
+        self.agents = [names[i] for i in arena.live]
+        return terminations, truncations
+
+    def _pursuer_outcome(self) -> str:
+        if self._reached:
+            return "reached_target"
+        return "captured" if self._captures else "opponents_out"
+
+    def _check_action_keys(self, actions: dict[str, Any]) -> None:
+        for name in actions:
+            if name not in self.agent_name_mapping:
+                raise ValueError(f"action for unknown agent {name!r}; agents are {self.agents}")
+            if name not in self.agents:
+                raise ValueError(f"action for finished agent {name!r}; agents are {self.agents}")
+        missing = [a for a in self.agents if a not in actions]
+        raise ValueError(f"missing actions for agents {missing}")
+
+    # ---- geometry -----------------------------------------------------------------------
+    def _assign(self) -> bool:
+        """Each pursuer chases its nearest live evader; each evader watches its nearest
+        live pursuer. A car with no live opponent keeps its last one. True if any changed."""
+        live, n_p, opponent = self._arena.live, self._n_p, self._opponent
+        pursuers = [i for i in live if i < n_p]
+        evaders = [i for i in live if i >= n_p]
+        changed = False
+        for group, others in ((pursuers, evaders), (evaders, pursuers)):
+            if others:
+                for i in group:
+                    j = min(others, key=lambda j, i=i: self._gap(i, j))
+                    changed = changed or j != opponent[i]
+                    opponent[i] = j
+        return changed
+
+    def _gap(self, i: int, j: int) -> float:
+        a = self._arena
+        return math.hypot(a.x[j] - a.x[i], a.y[j] - a.y[i])
+
+    def _relative(self, i: int) -> tuple[float, ...]:
+        """Car i's observation entries (``twocars.observation.NAMES``) as floats."""
+        a, j = self._arena, self._opponent[i]
+        x, y, heading, speed = a.x, a.y, a.heading, a.speed
+        return relative(
+            x[i], y[i], heading[i], speed[i], a.turn[i], x[j], y[j], heading[j], speed[j],
+            self._target, self._rate_max, self._car_radius,
+        )  # fmt: skip
+
+    # ---- rendering ----------------------------------------------------------------------
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            self._make_renderer().reset(self)
+        return self._renderer.draw(self)
+
+    def _make_renderer(self) -> Any:
+        if self._renderer is None:
+            from twocars.render import Renderer  # pygame only when rendering
+
+            self._renderer = Renderer(self.config, self.render_mode, self.metadata["render_fps"])
+        return self._renderer
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
+
+
+def _steering(name: str, actions: dict[str, Any]) -> float:
+    """The action of ``name`` as a float in [-1, 1]; bad input raises ``ValueError``."""
+    try:
+        a = actions[name]
+    except KeyError:
+        raise ValueError(f"missing action for agent {name!r}") from None
+    if type(a) is np.ndarray and a.shape == (1,):
+        v = float(a[0])
+    else:
+        try:
+            arr = None if a is None else np.asarray(a, dtype=np.float64)
+        except (TypeError, ValueError):
+            arr = None
+        if arr is None or arr.size != 1 or arr.ndim > 1:
+            raise ValueError(
+                f"action for agent {name!r} must be a steering value of shape (1,), got {a!r}"
+            )
+        v = float(arr.reshape(-1)[0])
+    if not math.isfinite(v):
+        raise ValueError(f"action for agent {name!r} is not finite: {v}")
+    return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v

@@ -1,0 +1,152 @@
+"""What an agent sees: the observation layout, its bounds, and the kernel that computes it.
+
+Every agent observes itself relative to one opponent (a pursuer: the evader it chases; an
+evader: its nearest pursuer) and to the target. Pick entries by name, never by index::
+
+    idx = twocars.observation.index("eps", "eps_dot")   # the paper's controller inputs
+    x = obs[idx]
+
+The kernel ``relative`` is written once for Python floats (``math``) and numpy arrays
+(``numpy``): pass the module as ``xp``.
+"""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from twocars.config import GameConfig
+
+TAU = 2.0 * math.pi
+
+# (name, unit, meaning) in index order; the env docstring's table is built from this.
+LAYOUT: tuple[tuple[str, str, str], ...] = (
+    ("eps", "rad", "own heading minus the bearing of the opponent (> 0: opponent to the right)"),
+    ("eps_dot", "rad/s", "rate of eps, from the current velocities and turn rates"),
+    ("x_rel", "px", "opponent's x' in the own frame of Eqs 21-23 (to the left of the heading)"),
+    ("y_rel", "px", "opponent's y' in the own frame (along the heading)"),
+    ("psi", "rad", "opponent's heading minus own heading (psi of Eq. 23 for a pursuer)"),
+    ("distance", "px", "distance D to the opponent (Eq. 42)"),
+    ("distance_rate", "px/s", "rate of D (Eq. 44), from the current velocities"),
+    ("target_angle", "rad", "own heading minus the bearing of the target (0 without target)"),
+    ("target_distance", "px", "own distance to the target (0 without target)"),
+    ("opponent_target_distance", "px", "opponent's distance to the target (0 without target)"),
+    ("x", "px", "own x in the arena"),
+    ("y", "px", "own y in the arena"),
+    ("heading", "rad", "own heading, counter-clockwise from the x-axis"),
+)
+NAMES: tuple[str, ...] = tuple(name for name, _, _ in LAYOUT)
+SIZE = len(NAMES)
+_INDEX = {name: i for i, name in enumerate(NAMES)}
+
+PAPER_INPUTS = ("eps", "eps_dot")
+"""The inputs of the paper's fuzzy controller (Section 7)."""
+
+
+def index(*names: str) -> np.ndarray:
+    """Indices of observation entries by name; an unknown name raises ``ValueError``."""
+    try:
+        return np.array([_INDEX[n] for n in names], dtype=np.intp)
+    except KeyError as err:
+        raise ValueError(f"unknown observation entry {err.args[0]!r}; valid: {NAMES}") from None
+
+
+def bounds(config: GameConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Finite, physical (low, high) float32 bounds of the observation vector."""
+    x0, y0, x1, y1 = config.arena
+    far = config.diagonal + config.capture_radius
+    vmax = config.pursuer_speed + config.evader_speed
+    high = np.array(
+        [
+            math.pi,
+            rate_bound(config),
+            far,
+            far,
+            math.pi,
+            far,
+            vmax,
+            math.pi,
+            far,
+            far,
+            x1 + config.capture_radius,
+            y1 + config.capture_radius,
+            math.pi,
+        ],
+        dtype=np.float32,
+    )
+    low = -high
+    low[[5, 8, 9]] = 0.0
+    low[10], low[11] = x0 - config.capture_radius, y0 - config.capture_radius
+    return low, high
+
+
+def rate_bound(config: GameConfig) -> float:
+    """|eps_dot| bound: own turn rate plus the line of sight's rate at distance l/2."""
+    vmax = config.pursuer_speed + config.evader_speed
+    wmax = max(config.pursuer_turn_rate, config.evader_turn_rate)
+    return wmax + vmax / config.car_radius
+
+
+def wrap(angle: Any) -> Any:
+    """Angle(s) wrapped into [-pi, pi)."""
+    return (angle + math.pi) % TAU - math.pi
+
+
+_SCALAR = SimpleNamespace(
+    atan2=math.atan2, hypot=math.hypot, cos=math.cos, sin=math.sin, maximum=max, minimum=min
+)
+
+
+def relative(
+    sx: Any,
+    sy: Any,
+    sth: Any,
+    sv: Any,
+    sw: Any,
+    ox: Any,
+    oy: Any,
+    oth: Any,
+    ov: Any,
+    target: tuple[float, float] | None,
+    rate_max: float,
+    min_distance: float,
+    xp: Any = None,
+) -> tuple[Any, ...]:
+    """The observation of a car (s) relative to an opponent (o) and the target.
+
+    ``s*``/``o*``: position x, y (px), heading th (rad), speed v (px/s); ``sw``: own current
+    turn rate (rad/s). Floats with ``xp=None`` (math), or arrays with ``xp=numpy``.
+    Returns the entries of ``NAMES`` in order.
+    """
+    xp = _SCALAR if xp is None else xp
+    dx = ox - sx
+    dy = oy - sy
+    c = xp.cos(sth)
+    s = xp.sin(sth)
+    oc = xp.cos(oth)
+    os_ = xp.sin(oth)
+    x_rel = c * dy - s * dx  # Eqs 21-23's frame: y' along the heading, x' to its left
+    y_rel = c * dx + s * dy
+    d = xp.hypot(dx, dy)  # Eq. 42
+    d_safe = xp.maximum(d, min_distance)
+    dvx = ov * oc - sv * c
+    dvy = ov * os_ - sv * s
+    d_rate = (dx * dvx + dy * dvy) / d_safe  # Eq. 44 in continuous time
+    los_rate = (dx * dvy - dy * dvx) / (d_safe * d_safe)
+    pi, tau = math.pi, TAU  # wrap() inlined: this kernel is on the env's hot path
+    eps = (sth - xp.atan2(dy, dx) + pi) % tau - pi
+    eps_dot = xp.minimum(xp.maximum(sw - los_rate, -rate_max), rate_max)
+    psi = (oth - sth + pi) % tau - pi
+    if target is None:
+        zero = 0.0 * d
+        t_angle, t_dist, o_t_dist = zero, zero, zero
+    else:
+        tx, ty = target
+        t_angle = (sth - xp.atan2(ty - sy, tx - sx) + pi) % tau - pi
+        t_dist = xp.hypot(tx - sx, ty - sy)
+        o_t_dist = xp.hypot(tx - ox, ty - oy)
+    heading = (sth + pi) % tau - pi
+    return (eps, eps_dot, x_rel, y_rel, psi, d, d_rate, t_angle, t_dist, o_t_dist, sx, sy, heading)

@@ -1,0 +1,95 @@
+"""Ready steering laws for cars that no learner drives, acting on one agent's observation.
+
+Each returns the steering delta in [-1, 1] as a float. Angles in the observation are "own
+heading minus the bearing of X" (> 0: X is to the right), so turning toward X means steering
+by the negative of that angle.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from twocars.config import GameConfig
+from twocars.dubins import best_cs_inside
+from twocars.observation import index, wrap
+
+Policy = Callable[[np.ndarray], float]
+_X, _Y, _HEADING = (int(i) for i in index("x", "y", "heading"))
+
+
+def turn_toward(angle_error: float, turn_rate: float, dt: float) -> float:
+    """Turn to cancel ``angle_error`` (heading minus desired bearing) at the maximum rate
+    without overshoot: delta = clip(-error / (w_max dt), -1, 1)."""
+    delta = -angle_error / (turn_rate * dt)
+    return -1.0 if delta < -1.0 else 1.0 if delta > 1.0 else delta
+
+
+@dataclass(frozen=True)
+class SteerToward:
+    """Turn so that the observation angle ``entry`` (minus ``offset``) goes to zero."""
+
+    entry: str
+    turn_rate: float
+    dt: float
+    offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_i", int(index(self.entry)[0]))
+
+    def __call__(self, obs: np.ndarray) -> float:
+        error = float(obs[self._i])  # type: ignore[attr-defined]
+        if self.offset:
+            error = wrap(error - self.offset)
+        return turn_toward(error, self.turn_rate, self.dt)
+
+
+@dataclass(frozen=True)
+class SeekPoint:
+    """Drive to a fixed point along the shorter Dubins CS path (``twocars.dubins``) that
+    stays inside the arena: a full turn, then straight, without overshooting the tangent."""
+
+    point: tuple[float, float]
+    turn_rate: float
+    speed: float
+    dt: float
+    arena: tuple[float, float, float, float]
+
+    def __call__(self, obs: np.ndarray) -> float:
+        x, y, th = float(obs[_X]), float(obs[_Y]), float(obs[_HEADING])
+        radius = self.speed / self.turn_rate
+        _, sigma, alpha, _ = best_cs_inside(x, y, th, radius, *self.point, self.arena)
+        step = self.turn_rate * self.dt
+        return float(sigma) if alpha >= step else sigma * alpha / step
+
+
+def seek_target(config: GameConfig) -> Policy:
+    """The paper's evader (Section 7): heads for the target at its maximum turn rate,
+    disregarding the pursuer. PAPER_NOTES turns toward the target's bearing without
+    overshoot; that orbits forever when the target lies inside the turning circle, so this
+    law follows the shorter CS path instead, which is the same turn whenever the target is
+    outside the circle on the side it turns to (as from the paper's test start), and
+    it takes the other turn when the shorter one would leave the arena."""
+    if config.target is None:
+        raise ValueError("seek_target needs a target; this game has none (use flee)")
+    return SeekPoint(
+        config.target, config.evader_turn_rate, config.evader_speed, config.dt, config.arena
+    )
+
+
+def flee(config: GameConfig) -> Policy:
+    """Evader for the classic game: turns to head straight away from its nearest pursuer."""
+    return SteerToward("eps", config.evader_turn_rate, config.dt, offset=math.pi)
+
+
+def pure_pursuit(config: GameConfig) -> Policy:
+    """Pursuer that turns toward the evader's line of sight at its maximum rate."""
+    return SteerToward("eps", config.pursuer_turn_rate, config.dt)
+
+
+def default_evader(config: GameConfig) -> Policy:
+    """The scripted evader: ``seek_target`` with a target, ``flee`` without."""
+    return seek_target(config) if config.target is not None else flee(config)

@@ -1,0 +1,127 @@
+"""Starting states: the paper's named test start and a seeded sampler.
+
+The sampler draws starts meeting the paper's conditions (Section 7; PAPER_NOTES section 1):
+
+1. every evader is closer to the target than every pursuer (skipped without a target);
+2. every evader is in front of its nearest pursuer: its bearing in that pursuer's frame is
+   within [-pi/2, pi/2];
+
+and keeps every car ``start_margin`` inside the walls, ``start_min_distance`` away from every
+car of the other side, and every evader outside the target. Condition 3 (capturable under
+optimal play) is the ``accept`` filter: any ``Callable[[GameConfig, dict], bool]``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from twocars.config import GameConfig
+
+Pose = tuple[float, float, float]
+Start = dict[str, Pose]
+StartFilter = Callable[[GameConfig, Start], bool]
+
+PAPER_TEST_START: Start = {
+    "pursuer_0": (15.0, 30.0, math.radians(72.0)),
+    "evader_0": (50.0, 110.0, 0.0),
+}
+"""Section 7's test start, never used in training: pursuer (15, 30) at 72 deg, evader
+(50, 110) at 0 deg."""
+
+NAMED_STARTS: dict[str, Start] = {"paper_test": PAPER_TEST_START}
+
+
+def meets_conditions(config: GameConfig, start: Start) -> bool:
+    """Conditions 1 and 2 of the paper and the sampler's geometric margins."""
+    x0, y0, x1, y1 = config.arena
+    m = config.start_margin
+    pursuers = [start[f"pursuer_{i}"] for i in range(config.n_pursuers)]
+    evaders = [start[f"evader_{i}"] for i in range(config.n_evaders)]
+    for x, y, _ in pursuers + evaders:
+        if not (x0 + m <= x <= x1 - m and y0 + m <= y <= y1 - m):
+            return False
+    target = config.target
+    for ex, ey, _ in evaders:
+        d, (px, py, pth) = min(
+            ((math.hypot(ex - p[0], ey - p[1]), p) for p in pursuers), key=lambda dp: dp[0]
+        )
+        if d < config.start_min_distance:
+            return False
+        if (ex - px) * math.cos(pth) + (ey - py) * math.sin(pth) < 0.0:
+            return False  # condition 2: in front of its nearest pursuer (|bearing| <= pi/2)
+        if target is not None:
+            tx, ty = target
+            d_e = math.hypot(tx - ex, ty - ey)
+            if d_e <= config.car_radius + config.target_radius + m:
+                return False
+            if any(math.hypot(tx - p[0], ty - p[1]) <= d_e for p in pursuers):
+                return False  # condition 1: the evader is closer to the target
+    return True
+
+
+def sample_start(
+    config: GameConfig,
+    rng: np.random.Generator,
+    accept: StartFilter | None = None,
+    max_tries: int = 100_000,
+    batch: int = 16,
+) -> Start:
+    """Draw a start meeting conditions 1-2 and ``accept`` (condition 3), by rejection.
+
+    Candidates (uniform positions inside the margins, uniform headings) are drawn ``batch``
+    at a time and tried in order, so a seed always gives the same start.
+    """
+    x0, y0, x1, y1 = config.arena
+    m = config.start_margin
+    names = config.agents
+    low = np.array([x0 + m, y0 + m, -math.pi])
+    span = np.array([x1 - x0 - 2 * m, y1 - y0 - 2 * m, 2 * math.pi])
+    for _ in range(0, max_tries, batch):
+        draws = (low + span * rng.random((batch, len(names), 3))).tolist()
+        for poses in draws:
+            start = {n: (p[0], p[1], p[2]) for n, p in zip(names, poses, strict=True)}
+            if meets_conditions(config, start) and (accept is None or accept(config, start)):
+                return start
+    raise RuntimeError(
+        f"no start met the conditions in {max_tries} draws: the arena {config.arena} may be "
+        f"too small for {config.n_pursuers} pursuers and {config.n_evaders} evaders with "
+        f"start_margin={config.start_margin} and start_min_distance={config.start_min_distance}"
+    )
+
+
+def validate_start(config: GameConfig, start: Mapping[str, object] | str) -> Start:
+    """Check a user-given start (or a named one): every agent once, finite, inside the arena."""
+    if isinstance(start, str):
+        if start not in NAMED_STARTS:
+            raise ValueError(f"unknown named start {start!r}; valid: {sorted(NAMED_STARTS)}")
+        start = NAMED_STARTS[start]
+    if not isinstance(start, Mapping):
+        raise ValueError(f"initial_state must be a dict of agent -> (x, y, heading), got {start!r}")
+    names = config.agents
+    unknown = sorted(set(start) - set(names))
+    missing = [n for n in names if n not in start]
+    if unknown or missing:
+        raise ValueError(
+            f"initial_state must give every agent exactly: unknown {unknown}, missing {missing}; "
+            f"agents are {names}"
+        )
+    x0, y0, x1, y1 = config.arena
+    out: Start = {}
+    for name in names:
+        try:
+            x, y, th = (float(v) for v in start[name])  # type: ignore[attr-defined]
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"initial_state[{name!r}] must be (x, y, heading_rad), got {start[name]!r}"
+            ) from None
+        if not all(math.isfinite(v) for v in (x, y, th)):
+            raise ValueError(f"initial_state[{name!r}] is not finite: {(x, y, th)}")
+        if not (x0 < x < x1 and y0 < y < y1):
+            raise ValueError(
+                f"initial_state[{name!r}] = {(x, y)} is outside the arena {config.arena}"
+            )
+        out[name] = (x, y, th)
+    return out

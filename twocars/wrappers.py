@@ -1,0 +1,58 @@
+"""Wrappers: a discrete steering set for tabular and DQN users."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from pettingzoo.utils.wrappers import BaseParallelWrapper
+
+
+def steering_levels(n: int) -> np.ndarray:
+    """``n`` evenly spaced steering values over [-1, 1] (n >= 2), float32."""
+    if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+        raise ValueError(f"the number of steering levels must be an integer >= 2, got {n!r}")
+    return np.linspace(-1.0, 1.0, n, dtype=np.float32)
+
+
+def _level(levels: np.ndarray, action: Any, who: str) -> np.ndarray:
+    try:
+        k = int(action)
+    except (TypeError, ValueError):
+        raise ValueError(f"discrete action for {who} must be an integer, got {action!r}") from None
+    if k != action or not 0 <= k < len(levels):
+        raise ValueError(
+            f"discrete action for {who} must be in 0..{len(levels) - 1}, got {action!r}"
+        )
+    return levels[k : k + 1].copy()
+
+
+class DiscreteSteering(gym.ActionWrapper):
+    """A Gymnasium view with ``Discrete(n)`` actions: action k steers ``levels[k]``."""
+
+    def __init__(self, env: gym.Env, n: int = 5) -> None:
+        super().__init__(env)
+        self.levels = steering_levels(n)
+        self.action_space = spaces.Discrete(n)
+
+    def action(self, action: Any) -> np.ndarray:
+        return _level(self.levels, action, "the learner")
+
+
+class DiscreteSteeringParallel(BaseParallelWrapper):
+    """The parallel env with ``Discrete(n)`` actions for every agent."""
+
+    def __init__(self, env: Any, n: int = 5) -> None:
+        super().__init__(env)
+        self.levels = steering_levels(n)
+        self._spaces = {a: spaces.Discrete(n) for a in env.possible_agents}
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        if agent not in self._spaces:
+            raise ValueError(f"unknown agent {agent!r}; agents are {list(self._spaces)}")
+        return self._spaces[agent]
+
+    def step(self, actions: dict[str, Any]) -> Any:
+        return self.env.step({a: _level(self.levels, k, repr(a)) for a, k in actions.items()})
