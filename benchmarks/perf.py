@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 import twocars
-from benchmarks.io import write_json_atomic
+from twocars.io import write_json_atomic
 
 
 def steps_per_second(make_env: Callable[[], Any], steps: int, seed: int = 0) -> float:

@@ -95,7 +95,10 @@ def best_cs_inside(
     for sigma in (1, -1):
         path = cs_path(x, y, theta, radius, tx, ty, sigma)
         if path is not None:
-            inside = arc_inside(x, y, theta, radius, sigma, path[0], rect)
-            options.append((not inside, radius * path[0] + path[1], sigma, path[0]))
-    outside, length, sigma, alpha = min(options)
-    return length, sigma, alpha, not outside
+            options.append((radius * path[0] + path[1], sigma, path[0]))
+    options.sort()
+    for length, sigma, alpha in options:  # the shorter first: most often it stays inside
+        if arc_inside(x, y, theta, radius, sigma, alpha, rect):
+            return length, sigma, alpha, True
+    length, sigma, alpha = options[0]
+    return length, sigma, alpha, False

@@ -63,6 +63,8 @@ class SeekPoint:
         radius = self.speed / self.turn_rate
         _, sigma, alpha, _ = best_cs_inside(x, y, th, radius, *self.point, self.arena)
         step = self.turn_rate * self.dt
+        if alpha < 1e-6:  # on the tangent up to rounding: straight on
+            return 0.0
         return float(sigma) if alpha >= step else sigma * alpha / step
 
 

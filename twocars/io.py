@@ -1,4 +1,4 @@
-"""Writing results so that nothing written is lost: a temporary file, then a rename."""
+"""Writing files so that nothing written is lost: a temporary file, then a rename."""
 
 from __future__ import annotations
 

@@ -1,0 +1,227 @@
+"""The time-optimal interception of an evader whose path is known (PAPER_NOTES section 1,
+condition 3), and the ``optimal`` pursuer that plays it.
+
+The paper's evader heads for the target disregarding the pursuer, so its path is known from
+its start: ``evader_path`` simulates it with the game's own kinematics and law. The pursuer
+is a Dubins car; a time-optimal interception runs along a shortest path to the interception
+point, of type CS or CC (a full turn, then straight or the opposite full turn). ``intercept``
+searches those paths exactly in the game's discrete time: for every turn direction and
+every switching step it rolls the pursuer out with the env's own arc kinematics, and finds
+the first step at which its disc touches the evader's (the env's capture rule). Paths that
+leave the arena before the capture are discarded, so walls are respected. The answer is
+optimal among paths whose switches fall on the 0.09 s steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.base import Agent
+from agents.registry import register
+from twocars.config import GameConfig
+from twocars.observation import index
+from twocars.policies import seek_target
+from twocars.starts import Start
+
+_X, _Y, _H, _XR, _YR, _PSI = (int(i) for i in index("x", "y", "heading", "x_rel", "y_rel", "psi"))
+CS, CC = 1, 2  # a full turn then straight; a full turn then the opposite full turn
+
+
+def evader_path(config: GameConfig, pose: tuple[float, float, float], steps: int | None = None):
+    """Positions (x[k], y[k]) at t = k dt of the paper's evader from ``pose`` (k = 0 ..), up
+    to the step it reaches the target (``reached`` True) or ``steps`` (default max_cycles)."""
+    steps = config.max_cycles if steps is None else steps
+    law = seek_target(config)
+    obs = np.zeros(13)
+    x, y, th = pose
+    dt, w_max, v = config.dt, config.evader_turn_rate, config.evader_speed
+    tx, ty = config.target  # type: ignore[misc]
+    reach = config.car_radius + config.target_radius
+    xs, ys = [x], [y]
+    while len(xs) <= steps:
+        if math.hypot(tx - x, ty - y) < reach:
+            return np.array(xs), np.array(ys), True
+        obs[_X], obs[_Y], obs[_H] = x, y, th
+        w = w_max * law(obs)
+        if w == 0.0:  # on the straight to the target: the rest in closed form
+            k = np.arange(1, steps - len(xs) + 2)  # up to index steps
+            sx, sy = x + v * dt * k * math.cos(th), y + v * dt * k * math.sin(th)
+            inside = np.flatnonzero(np.hypot(tx - sx, ty - sy) < reach)
+            end = int(inside[0]) + 1 if len(inside) else len(k)
+            return np.r_[xs, sx[:end]], np.r_[ys, sy[:end]], bool(len(inside))
+        half = 0.5 * w * dt
+        chord = v * dt * (math.sin(half) / half if half else 1.0)
+        x, y, th = x + chord * math.cos(th + half), y + chord * math.sin(th + half), th + 2 * half
+        xs.append(x)
+        ys.append(y)
+    return np.array(xs), np.array(ys), math.hypot(tx - x, ty - y) < reach
+
+
+@dataclass(frozen=True)
+class Interception:
+    """The earliest capture: ``steps`` from now (``time`` = steps dt, inf if none), the
+    interception ``point`` (the evader's position then), and the pursuer's controls: turn
+    ``sigma`` (+1 left, -1 right) for ``turn_steps`` steps, then straight (CS) or the
+    opposite turn (CC)."""
+
+    capturable: bool
+    steps: int
+    time: float
+    point: tuple[float, float]
+    sigma: float
+    turn_steps: int
+    kind: int
+
+    def steering(self, step: int) -> float:
+        """The pursuer's steering at ``step`` (0 = now) of this plan."""
+        if step < self.turn_steps:
+            return self.sigma
+        return 0.0 if self.kind == CS else -self.sigma
+
+
+def rollouts(
+    config: GameConfig, pose: tuple[float, float, float], k: np.ndarray, n_switch: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions after k steps (an array of steps) of every CS and CC control that switches
+    after n = 0 .. n_switch - 1 steps: arrays of shape (kind, sigma, n, len(k))."""
+    x, y, th = pose
+    r, w, dt = config.pursuer_turn_radius, config.pursuer_turn_rate, config.dt
+    v = config.pursuer_speed
+    n = np.arange(n_switch)[:, None]
+    k = k[None, :]
+    xs = np.empty((2, 2, n_switch, k.shape[1]))
+    ys = np.empty_like(xs)
+    for a, sigma in enumerate((1.0, -1.0)):
+        cx, cy = x - sigma * r * math.sin(th), y + sigma * r * math.cos(th)
+        turned = np.minimum(k, n)  # steps spent in the first turn
+        h1 = th + sigma * w * dt * turned  # heading after them
+        s1, c1 = np.sin(h1), np.cos(h1)
+        px, py = cx + sigma * r * s1, cy - sigma * r * c1  # on the first turning circle
+        after = (k - turned) * dt  # time since the switch
+        xs[0, a] = px + v * after * c1  # CS: straight on
+        ys[0, a] = py + v * after * s1
+        h2 = h1 - sigma * w * after  # CC: the opposite turn, on a circle tangent to the first
+        xs[1, a] = px + sigma * r * (s1 - np.sin(h2))
+        ys[1, a] = py - sigma * r * (c1 - np.cos(h2))
+    return xs, ys
+
+
+def intercept(
+    config: GameConfig,
+    pursuer: tuple[float, float, float],
+    path: tuple[np.ndarray, np.ndarray, bool],
+    block: int = 24,
+) -> Interception:
+    """Earliest capture of an evader moving along ``path`` (its positions k steps from now)
+    by the pursuer at ``pursuer``, over every CS and CC control that stays in the arena.
+    Searched ``block`` steps at a time, stopping at the first block with a capture."""
+    ex, ey, _ = path
+    steps = len(ex) - 1
+    x0, y0, x1, y1 = config.arena
+    px, py, _ = pursuer
+    # no path is shorter than the straight line: skip the steps it cannot reach in time
+    reach = np.hypot(ex - px, ey - py) - config.capture_radius
+    k_all = np.arange(len(ex))
+    possible = np.flatnonzero((reach <= config.pursuer_speed * config.dt * k_all) & (k_all > 0))
+    if len(possible) == 0:
+        return Interception(False, steps, math.inf, (float(ex[-1]), float(ey[-1])), 1.0, 0, CS)
+    k_first = int(possible[0])
+    half_turn = math.ceil(math.pi / (config.pursuer_turn_rate * config.dt))
+    n_switch = min(steps, half_turn) + 1
+    left = np.zeros((2, 2, n_switch), dtype=bool)  # controls that already left the arena
+    if k_first > 1:  # rolled out up to k_first - 1 only to know which left the arena
+        xs, ys = rollouts(config, pursuer, np.arange(1, k_first), n_switch)
+        left = ((xs < x0) | (xs > x1) | (ys < y0) | (ys > y1)).any(-1)
+    for k0 in range(k_first, steps + 1, block):
+        k = np.arange(k0, min(k0 + block, steps + 1))
+        xs, ys = rollouts(config, pursuer, k, n_switch)
+        out = (xs < x0) | (xs > x1) | (ys < y0) | (ys > y1)
+        hit = np.hypot(xs - ex[k], ys - ey[k]) < config.capture_radius  # the env's rule
+        first_hit = np.where(hit.any(-1), hit.argmax(-1), len(k))
+        first_out = np.where(out.any(-1), out.argmax(-1), len(k))
+        ok = ~left & (first_hit < len(k)) & (first_hit < first_out)
+        if ok.any():
+            when = np.where(ok, first_hit, len(k))
+            kind, side, n = np.unravel_index(int(np.argmin(when)), when.shape)
+            j = int(k[when[kind, side, n]])
+            sigma = 1.0 if side == 0 else -1.0
+            return Interception(
+                True,
+                j,
+                j * config.dt,
+                (float(ex[j]), float(ey[j])),
+                sigma,
+                int(n),
+                CS if kind == 0 else CC,
+            )
+        left |= out.any(-1)
+        if left.all():
+            break
+    return Interception(False, steps, math.inf, (float(ex[-1]), float(ey[-1])), 1.0, 0, CS)
+
+
+def solve_start(config: GameConfig, start: Start) -> Interception:
+    """The time-optimal interception from a 1v1 start of the paper's game."""
+    if config.target is None:
+        raise ValueError("the interception solver needs the paper's target-seeking evader")
+    return intercept(config, start["pursuer_0"], evader_path(config, start["evader_0"]))
+
+
+def capturable(config: GameConfig, start: Start) -> bool:
+    """Condition 3 (the filter for ``twocars.starts.sample_start``): under optimal play the
+    pursuer catches the evader before it reaches the target, both staying in the arena."""
+    xs, ys, reached = evader_path(config, start["evader_0"])
+    x0, y0, x1, y1 = config.arena
+    out = np.flatnonzero((xs < x0) | (xs > x1) | (ys < y0) | (ys > y1))
+    if len(out):  # the evader would leave the arena: not the paper's game
+        xs, ys, reached = xs[: out[0]], ys[: out[0]], False
+    return intercept(config, start["pursuer_0"], (xs, ys, reached)).capturable
+
+
+@register("optimal")
+class OptimalPursuer(Agent):
+    """The time-optimal pursuer: predicts the paper's evader from the observed poses, plans
+    the earliest interception (``intercept``) and plays it. Every step it checks the evader
+    against the prediction and re-plans when it strays; otherwise the plan's remainder is
+    still the optimal plan (Bellman), so it is kept rather than searched again."""
+
+    name = "optimal"
+
+    def __init__(self, config: GameConfig, role: str = "pursuer") -> None:
+        if role != "pursuer":
+            raise ValueError("the optimal agent is a pursuer")
+        if config.target is None:
+            raise ValueError("the optimal agent needs the paper's target-seeking evader")
+        super().__init__(config, role)
+        self.begin_game()
+
+    def begin_game(self) -> None:
+        self._path: tuple[np.ndarray, np.ndarray, bool] | None = None
+        self._k = 0  # steps since the path was predicted
+        self._plan: Interception | None = None
+        self._plan_k = 0  # the step of the path at which the plan was made
+
+    def act(self, obs: np.ndarray, explore: bool = False) -> float:
+        x, y, th = float(obs[_X]), float(obs[_Y]), float(obs[_H])
+        c, s = math.cos(th), math.sin(th)
+        xr, yr = float(obs[_XR]), float(obs[_YR])
+        ex, ey = x + c * yr - s * xr, y + s * yr + c * xr  # x' is to the left of the heading
+        strayed = self._predict(ex, ey, th + float(obs[_PSI]))
+        if strayed or self._plan is None or not self._plan.capturable:
+            xs, ys, reached = self._path  # type: ignore[misc]
+            self._plan = intercept(self.config, (x, y, th), (xs[self._k :], ys[self._k :], reached))
+            self._plan_k = self._k
+        return self._plan.steering(self._k - self._plan_k)
+
+    def _predict(self, ex: float, ey: float, eth: float) -> bool:
+        """Advance along the predicted path; re-simulate it (True) if the evader strayed."""
+        if self._path is not None:
+            self._k += 1
+            xs, ys, _ = self._path
+            if self._k < len(xs) and math.hypot(xs[self._k] - ex, ys[self._k] - ey) < 0.05:
+                return False
+        self._path, self._k = evader_path(self.config, (ex, ey, eth)), 0
+        return True
