@@ -75,6 +75,14 @@ class Agent:
     def seed(self, seed: int | None) -> None:
         """Seed the agent's own random generator (exploration)."""
 
+    def set_budget(self, games: int) -> None:
+        """Fit the agent's own training schedule to a budget of ``games`` games."""
+
+    @classmethod
+    def unsupported(cls, config: GameConfig, role: str) -> str | None:
+        """Why this agent cannot play ``role`` in ``config`` (None: it can)."""
+        return None
+
     # ---- saving ---------------------------------------------------------------------------
     def hyperparameters(self) -> dict[str, Any]:
         """JSON-serialisable constructor arguments (besides config and role)."""

@@ -23,7 +23,7 @@ fire; ``act`` and ``learn`` touch the four firing rules with plain floats.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, ClassVar
 
 import numpy as np
@@ -58,6 +58,7 @@ TABLE_4 = np.array(
 """The paper's consequents after learning (for comparison only)."""
 
 _D = int(index("distance")[0])
+INITIAL_TABLES = ("table3", "table3_reversed", "zeros", "seek")
 
 
 @dataclass(frozen=True)
@@ -86,8 +87,8 @@ class FACLParams:
     """'eq45': r(k+1) of Eq. 45 from the observed distances (faithful); 'env': the env's
     reward (adds the terminal outcome terms)."""
     initial: str = "table3"
-    """Initial actor: 'table3' (the paper's), 'zeros', or 'seek' (an evader's: turn to the
-    first input at full rate)."""
+    """Initial actor: 'table3' (the paper's), 'table3_reversed' (its rate columns in reverse
+    order), 'zeros', or 'seek' (an evader's: turn to the first input at full rate)."""
 
     def __post_init__(self) -> None:
         if len(self.inputs) != len(self.spans) or not self.inputs:
@@ -103,9 +104,9 @@ class FACLParams:
             raise ValueError("n_sets >= 2, critic_games >= 0 and games >= 0 are required")
         if self.reward not in ("eq45", "env"):
             raise ValueError(f"reward must be 'eq45' or 'env', got {self.reward!r}")
-        if self.initial not in ("table3", "zeros", "seek"):
-            raise ValueError(f"initial must be 'table3', 'zeros' or 'seek', got {self.initial!r}")
-        if self.initial == "table3" and (len(self.inputs) != 2 or self.n_sets != 5):
+        if self.initial not in INITIAL_TABLES:
+            raise ValueError(f"initial must be one of {INITIAL_TABLES}, got {self.initial!r}")
+        if self.initial.startswith("table3") and (len(self.inputs) != 2 or self.n_sets != 5):
             raise ValueError("Table 3 is a 5 x 5 table over two inputs")
 
     @classmethod
@@ -150,6 +151,8 @@ class FACL(Agent):
         shape = tuple(part.n for part in self.partitions)
         if p.initial == "table3":
             chi = TABLE_3.copy()
+        elif p.initial == "table3_reversed":
+            chi = TABLE_3[:, ::-1].copy()
         elif p.initial == "seek":
             c = self.partitions[0].centres
             chi = np.broadcast_to(-np.sign(c)[(...,) + (None,) * (len(shape) - 1)], shape).copy()
@@ -208,6 +211,12 @@ class FACL(Agent):
 
     def begin_game(self) -> None:
         self._last = None
+
+    def set_budget(self, games: int) -> None:
+        """The paper's schedule scaled: 1 critic-only game in 11, then actor and critic."""
+        critic = round(games / 11)
+        self.params = replace(self.params, critic_games=critic, games=games - critic)
+        self.actor_learning = self.games_played >= critic
 
     def end_game(self) -> None:
         """Count a finished training game; the actor starts learning after critic_games."""
@@ -285,10 +294,20 @@ class FACL(Agent):
 
 @register("facl_improved")
 class ImprovedFACL(FACL):
-    """FACL with inputs the game actually exercises (PAPER_NOTES section 6): the angle-rate
-    sets span [-0.2, 0.2] rad/s instead of [-1.5, 1.5] (eps_dot is mostly a fraction of the
-    turn rates, about 0.2 rad/s), the angle sets span [-1, 1] rad. Learning rule, Table 3
-    start, rates, reward and schedule are the paper's."""
+    """FACL with inputs the game can be won with (documented beside the faithful one).
+
+    The paper's angle rate eps_dot = theta_dot - lambda_dot mixes the pursuer's own turning
+    into the line of sight's rate lambda_dot; a PD law on (eps, eps_dot) captures at most
+    about 80% of the capturable starts here, while proportional navigation, a law on (eps,
+    lambda_dot), captures them all. So the improved variant's inputs are (eps, los_rate),
+    with spans where the game lives ([-1, 1] rad; [-0.2, 0.2] rad/s: both turn rates are
+    about 0.2 rad/s). Its initial table is Table 3 with the rate columns reversed (lambda_dot
+    is about -eps_dot when the pursuer flies straight). The learning rule, rates, sigma,
+    reward and schedule are the paper's."""
 
     name = "facl_improved"
-    defaults: ClassVar[dict[str, Any]] = {"spans": ((-1.0, 1.0), (-0.2, 0.2))}
+    defaults: ClassVar[dict[str, Any]] = {
+        "inputs": ("eps", "los_rate"),
+        "spans": ((-1.0, 1.0), (-0.2, 0.2)),
+        "initial": "table3_reversed",
+    }

@@ -1,14 +1,15 @@
 """The online training loop: one learning agent inside the game, the other cars scripted.
 
-Every game starts from a seeded sampler (optionally filtered, e.g. condition 3's
-``baselines.optimal.capturable``); the agent acts with exploration and learns from every
-transition. One generator (``seed``) draws the starts; the agent's own draws the noise.
+The agent drives every car of ``learners`` (shared parameters: each car's transitions update
+the same agent); the others follow ``opponents``. Each game starts from ``starts`` or, when
+none are given, from the seeded sampler (optionally filtered, e.g. by condition 3's
+``baselines.optimal.capturable``). The agent's own generator draws its exploration noise.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -18,7 +19,7 @@ from tqdm.auto import tqdm
 import twocars
 from agents.base import Agent
 from twocars.config import GameConfig
-from twocars.starts import StartFilter, sample_start
+from twocars.starts import Start, StartFilter, sample_start
 
 Policy = Callable[[np.ndarray], float]
 
@@ -30,7 +31,7 @@ class TrainingReport:
     games: int = 0
     env_steps: int = 0
     wall_time_s: float = 0.0
-    """Time in the game loop (acting, stepping, learning, evaluating)."""
+    """Time in the game loop (acting, stepping, learning; not evaluating)."""
     starts_time_s: float = 0.0
     """Time drawing the starts (with condition 3's filter, the interception solver)."""
     outcomes: dict[str, int] = field(default_factory=dict)
@@ -47,62 +48,77 @@ class TrainingReport:
         }
 
 
+def draw_starts(
+    config: GameConfig,
+    n: int,
+    seed: int,
+    start_filter: StartFilter | None = None,
+    progress: bool = False,
+) -> list[Start]:
+    """``n`` starts from one seeded generator (the same seed gives the same list)."""
+    rng = np.random.default_rng(seed)
+    return [
+        sample_start(config, rng, start_filter)
+        for _ in tqdm(range(n), desc="drawing starts", disable=not progress, leave=False)
+    ]
+
+
 def train_online(
     agent: Agent,
     config: GameConfig,
     games: int,
     seed: int,
     opponents: Mapping[str, Policy],
-    learner: str | None = None,
+    learners: Sequence[str] | None = None,
     start_filter: StartFilter | None = None,
+    starts: Sequence[Start] | None = None,
     evaluate_every: int = 0,
     evaluate: Callable[[Agent], dict[str, Any]] | None = None,
     progress: bool = False,
 ) -> TrainingReport:
-    """Train ``agent`` (driving ``learner``, by default its role's first car) for ``games``."""
-    learner = learner or f"{agent.role}_0"
+    """Train ``agent`` for ``games`` games, driving ``learners`` (default: every car of its
+    role); ``evaluate(agent)`` every ``evaluate_every`` games fills the learning curve."""
     env = twocars.parallel_env(config=config)
-    missing = [a for a in env.possible_agents if a != learner and a not in opponents]
+    learners = list(learners or [a for a in env.possible_agents if a.startswith(agent.role)])
+    missing = [a for a in env.possible_agents if a not in learners and a not in opponents]
     if missing:
         raise ValueError(f"no policy for the scripted agents {missing}")
-    rng = np.random.default_rng(seed)
     report = TrainingReport()
-    t0 = time.perf_counter()
-    starts = [
-        sample_start(config, rng, start_filter)
-        for _ in tqdm(range(games), desc="drawing starts", disable=not progress, leave=False)
-    ]
-    report.starts_time_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
+    if starts is None:
+        t0 = time.perf_counter()
+        starts = draw_starts(config, games, seed, start_filter, progress)
+        report.starts_time_s = time.perf_counter() - t0
+    if len(starts) < games:
+        raise ValueError(f"{games} games need {games} starts, got {len(starts)}")
     end_game = getattr(agent, "end_game", None)
+    elapsed = 0.0
     for game in tqdm(
         range(games), desc=f"training {agent.name}", disable=not progress, leave=False
     ):
+        t0 = time.perf_counter()
         obs, _ = env.reset(options={"initial_state": starts[game]})
         agent.begin_game()
-        while learner in env.agents:
-            a = agent.act(obs[learner], explore=True)
-            actions = {learner: np.array([a], np.float32)}
+        while any(a in env.agents for a in learners):
+            actions, chosen = {}, {}
             for name in env.agents:
-                if name != learner:
+                if name in learners:
+                    chosen[name] = agent.act(obs[name], explore=True)
+                    actions[name] = np.array([chosen[name]], np.float32)
+                else:
                     actions[name] = np.array([opponents[name](obs[name])], np.float32)
             next_obs, rewards, terms, truncs, infos = env.step(actions)
-            agent.learn(
-                obs[learner],
-                a,
-                rewards[learner],
-                next_obs[learner],
-                terms[learner],
-                truncs[learner],
-            )
+            for name, a in chosen.items():
+                agent.learn(obs[name], a, rewards[name], next_obs[name], terms[name], truncs[name])
+                if terms[name] or truncs[name]:
+                    outcome = infos[name]["outcome"]
+                    report.outcomes[outcome] = report.outcomes.get(outcome, 0) + 1
             obs = next_obs
             report.env_steps += 1
-        outcome = infos[learner]["outcome"]
-        report.outcomes[outcome] = report.outcomes.get(outcome, 0) + 1
         report.games += 1
         if end_game is not None:
             end_game()
+        elapsed += time.perf_counter() - t0
         if evaluate is not None and evaluate_every and (game + 1) % evaluate_every == 0:
             report.curve.append({"games": game + 1, **evaluate(agent)})
-    report.wall_time_s = time.perf_counter() - t0
+    report.wall_time_s = elapsed
     return report

@@ -22,7 +22,7 @@ import numpy as np
 from agents.base import Agent
 from agents.registry import register
 from twocars.config import GameConfig
-from twocars.observation import index
+from twocars.observation import SIZE, index
 from twocars.policies import seek_target
 from twocars.starts import Start
 
@@ -35,7 +35,7 @@ def evader_path(config: GameConfig, pose: tuple[float, float, float], steps: int
     to the step it reaches the target (``reached`` True) or ``steps`` (default max_cycles)."""
     steps = config.max_cycles if steps is None else steps
     law = seek_target(config)
-    obs = np.zeros(13)
+    obs = np.zeros(SIZE)
     x, y, th = pose
     dt, w_max, v = config.dt, config.evader_turn_rate, config.evader_speed
     tx, ty = config.target  # type: ignore[misc]
@@ -191,12 +191,19 @@ class OptimalPursuer(Agent):
     name = "optimal"
 
     def __init__(self, config: GameConfig, role: str = "pursuer") -> None:
-        if role != "pursuer":
-            raise ValueError("the optimal agent is a pursuer")
-        if config.target is None:
-            raise ValueError("the optimal agent needs the paper's target-seeking evader")
+        reason = self.unsupported(config, role)
+        if reason:
+            raise ValueError(reason)
         super().__init__(config, role)
         self.begin_game()
+
+    @classmethod
+    def unsupported(cls, config: GameConfig, role: str) -> str | None:
+        if role != "pursuer":
+            return "the optimal agent is a pursuer"
+        if config.target is None or config.n_pursuers != 1 or config.n_evaders != 1:
+            return "the optimal agent needs the paper's 1v1 game with its target-seeking evader"
+        return None
 
     def begin_game(self) -> None:
         self._path: tuple[np.ndarray, np.ndarray, bool] | None = None

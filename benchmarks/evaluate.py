@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 
 import twocars
+from agents.training import draw_starts
 from twocars.config import GameConfig
-from twocars.starts import Start, StartFilter, sample_start
+from twocars.starts import Start, StartFilter
 
 Policy = Callable[[np.ndarray], float]
 
@@ -18,8 +19,7 @@ def evaluation_starts(
     config: GameConfig, n: int, seed: int, accept: StartFilter | None = None
 ) -> list[Start]:
     """``n`` starts from one seeded generator (the same seed gives the same set)."""
-    rng = np.random.default_rng(seed)
-    return [sample_start(config, rng, accept) for _ in range(n)]
+    return draw_starts(config, n, seed, accept)
 
 
 def play_games(
@@ -59,3 +59,29 @@ def summarise(games: Sequence[dict[str, Any]], evaders: Sequence[str]) -> dict[s
         "escape_rate": escaped / total if total else float("nan"),
         "mean_capture_time": float(np.mean(times)) if times else float("nan"),
     }
+
+
+def trajectory(config: GameConfig, policies: Mapping[str, Policy], start: Start) -> dict[str, Any]:
+    """Every car's positions through one game from ``start``, and how it ended."""
+    env = twocars.parallel_env(config=config)
+    obs, infos = env.reset(options={"initial_state": start})
+    paths = {a: [infos[a]["pose"][:2]] for a in env.possible_agents}
+    final: dict[str, Any] = {}
+    while env.agents:
+        actions = {a: np.array([policies[a](obs[a])], np.float32) for a in env.agents}
+        obs, _, terms, truncs, infos = env.step(actions)
+        for a, info in infos.items():
+            paths[a].append(info["pose"][:2])
+            if terms[a] or truncs[a]:
+                final[a] = info
+    return {"paths": {a: np.array(p) for a, p in paths.items()}, "final": final}
+
+
+def time_ratios(games: Sequence[dict[str, Any]], optimal_times: Sequence[float]) -> list[float]:
+    """Capture time / optimal capture time of every captured 1v1 game."""
+    out = []
+    for game, best in zip(games, optimal_times, strict=True):
+        info = game["outcomes"]["evader_0"]
+        if info["outcome"] == "captured" and np.isfinite(best) and best > 0:
+            out.append(info["time"] / best)
+    return out

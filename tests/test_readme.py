@@ -16,6 +16,14 @@ def test_usage_example_runs(capsys):
     assert capsys.readouterr().out.startswith("captured")
 
 
+def test_plug_in_example_runs(capsys):
+    block = re.findall(r"```python\n(.*?)```", README, flags=re.S)[1]
+    assert len(block.strip().splitlines()) <= 30  # "about 20 lines"
+    exec(compile(block, "README.md", "exec"), {})
+    rate = float(capsys.readouterr().out.strip())
+    assert 0.0 <= rate <= 1.0
+
+
 def test_ci_runs_the_readme_test_command():
     commands = re.findall(r"```bash\n(.*?)\n```", README, flags=re.S)
     assert "benchmarks.run" in commands[0]

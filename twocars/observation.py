@@ -37,6 +37,7 @@ LAYOUT: tuple[tuple[str, str, str], ...] = (
     ("x", "px", "own x in the arena"),
     ("y", "px", "own y in the arena"),
     ("heading", "rad", "own heading, counter-clockwise from the x-axis"),
+    ("los_rate", "rad/s", "rate of the opponent's bearing (line of sight), world frame"),
 )
 NAMES: tuple[str, ...] = tuple(name for name, _, _ in LAYOUT)
 SIZE = len(NAMES)
@@ -74,6 +75,7 @@ def bounds(config: GameConfig) -> tuple[np.ndarray, np.ndarray]:
             x1 + config.capture_radius,
             y1 + config.capture_radius,
             math.pi,
+            rate_bound(config),
         ],
         dtype=np.float32,
     )
@@ -138,6 +140,7 @@ def relative(
     los_rate = (dx * dvy - dy * dvx) / (d_safe * d_safe)
     pi, tau = math.pi, TAU  # wrap() inlined: this kernel is on the env's hot path
     eps = (sth - xp.atan2(dy, dx) + pi) % tau - pi
+    los_rate = xp.minimum(xp.maximum(los_rate, -rate_max), rate_max)
     eps_dot = xp.minimum(xp.maximum(sw - los_rate, -rate_max), rate_max)
     psi = (oth - sth + pi) % tau - pi
     if target is None:
@@ -149,4 +152,7 @@ def relative(
         t_dist = xp.hypot(tx - sx, ty - sy)
         o_t_dist = xp.hypot(tx - ox, ty - oy)
     heading = (sth + pi) % tau - pi
-    return (eps, eps_dot, x_rel, y_rel, psi, d, d_rate, t_angle, t_dist, o_t_dist, sx, sy, heading)
+    return (
+        eps, eps_dot, x_rel, y_rel, psi, d, d_rate, t_angle, t_dist, o_t_dist, sx, sy, heading,
+        los_rate,
+    )  # fmt: skip

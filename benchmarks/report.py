@@ -1,0 +1,215 @@
+"""The sweep's report: a table over seeds (mean and 95% bootstrap interval), CSV, PNG plots."""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.stats import aggregate
+from twocars.io import write_bytes_atomic
+
+COLUMNS = (
+    ("capture_rate", "capture rate", "{:.3f}"),
+    ("escape_rate", "escape rate", "{:.3f}"),
+    ("mean_capture_time", "capture time (s)", "{:.2f}"),
+    ("mean_time_ratio", "time / optimal", "{:.4f}"),
+    ("train_wall_time_s", "train time (s)", "{:.1f}"),
+    ("env_steps", "env-steps", "{:.0f}"),
+)
+
+
+def summarise_runs(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (scenario, agent): every metric aggregated over the finished seeds."""
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    failed: dict[tuple[str, str], int] = defaultdict(int)
+    for r in records:
+        key = (r["spec"]["scenario"], r["spec"]["agent"])
+        if r["status"] == "ok":
+            groups[key].append(r)
+        else:
+            failed[key] += 1
+    rows = []
+    for key in sorted(set(groups) | set(failed)):
+        runs = groups.get(key, [])
+        row: dict[str, Any] = {
+            "scenario": key[0],
+            "agent": key[1],
+            "seeds": len(runs),
+            "failed": failed[key],
+        }
+        for metric, _, _ in COLUMNS:
+            row[metric] = aggregate([float(r["metrics"][metric]) for r in runs])
+        rows.append(row)
+    return rows
+
+
+def _cell(agg: dict[str, float], fmt: str) -> str:
+    if not np.isfinite(agg["mean"]):
+        return "-"
+    text = fmt.format(agg["mean"])
+    if agg["n"] > 1 and agg["ci_high"] > agg["ci_low"]:
+        text += f" [{fmt.format(agg['ci_low'])}, {fmt.format(agg['ci_high'])}]"
+    return text
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    header = ["scenario", "agent", "seeds", *[label for _, label, _ in COLUMNS]]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for row in rows:
+        seeds = f"{row['seeds']}" + (f" ({row['failed']} failed)" if row["failed"] else "")
+        cells = [row["scenario"], row["agent"], seeds]
+        cells += [_cell(row[m], fmt) for m, _, fmt in COLUMNS]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def csv_text(rows: list[dict[str, Any]]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    header = ["scenario", "agent", "seeds", "failed"]
+    for m, _, _ in COLUMNS:
+        header += [m, f"{m}_ci_low", f"{m}_ci_high"]
+    writer.writerow(header)
+    for row in rows:
+        line = [row["scenario"], row["agent"], row["seeds"], row["failed"]]
+        for m, _, _ in COLUMNS:
+            line += [row[m]["mean"], row[m]["ci_low"], row[m]["ci_high"]]
+        writer.writerow(line)
+    return buffer.getvalue()
+
+
+def write_report(out: Path, records: list[dict[str, Any]], title: str) -> str:
+    """Write report.md, summary.csv and the plots; returns the markdown table."""
+    rows = summarise_runs(records)
+    table = markdown_table(rows)
+    figures = plot(out, records, rows)
+    failures = [r for r in records if r["status"] != "ok"]
+    text = [
+        f"# {title}",
+        "",
+        "Mean over seeds, with the 95% bootstrap interval in brackets.",
+        "",
+        table,
+    ]
+    if failures:
+        text += (
+            ["## Failed runs", ""]
+            + [f"- `{r['run_id']}`: {r.get('error')}" for r in failures]
+            + [""]
+        )
+    text += [f"![{f}]({f})" for f in figures]
+    write_bytes_atomic(out / "report.md", ("\n".join(text) + "\n").encode())
+    write_bytes_atomic(out / "summary.csv", csv_text(rows).encode())
+    return table
+
+
+def plot(out: Path, records: list[dict[str, Any]], rows: list[dict[str, Any]]) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names: list[str] = []
+    ok = [r for r in records if r["status"] == "ok"]
+    scenarios = sorted({r["spec"]["scenario"] for r in ok})
+    if not scenarios:
+        return names
+    # learning curves
+    curves = [r for r in ok if r.get("training") and r["training"]["curve"]]
+    if curves:
+        fig, axes = plt.subplots(
+            1, len(scenarios), figsize=(4.5 * len(scenarios), 3.6), squeeze=False
+        )
+        for ax, scenario in zip(axes[0], scenarios, strict=True):
+            by_agent: dict[str, list[list[dict[str, Any]]]] = defaultdict(list)
+            for r in curves:
+                if r["spec"]["scenario"] == scenario:
+                    by_agent[r["spec"]["agent"]].append(r["training"]["curve"])
+            for agent, runs in sorted(by_agent.items()):
+                n = min(len(c) for c in runs)
+                games = [runs[0][i]["games"] for i in range(n)]
+                rates = np.array([[c[i]["capture_rate"] for i in range(n)] for c in runs])
+                ax.plot(games, rates.mean(0), label=agent)
+                if len(runs) > 1:
+                    ax.fill_between(games, rates.min(0), rates.max(0), alpha=0.2)
+            ax.set_title(scenario)
+            ax.set_xlabel("training games")
+            ax.set_ylabel("capture rate")
+            ax.set_ylim(-0.02, 1.02)
+            ax.legend(fontsize=7)
+        fig.tight_layout()
+        names.append(_save(fig, out / "learning_curves.png"))
+        plt.close(fig)
+    # capture rate and time ratio with intervals
+    for metric, label, name in (
+        ("capture_rate", "capture rate", "capture_rate.png"),
+        ("mean_time_ratio", "capture time / optimal", "time_ratio.png"),
+    ):
+        fig, axes = plt.subplots(
+            1, len(scenarios), figsize=(4.5 * len(scenarios), 3.6), squeeze=False
+        )
+        drawn = False
+        for ax, scenario in zip(axes[0], scenarios, strict=True):
+            sel = [
+                row
+                for row in rows
+                if row["scenario"] == scenario and np.isfinite(row[metric]["mean"])
+            ]
+            if not sel:
+                ax.set_visible(False)
+                continue
+            drawn = True
+            means = [row[metric]["mean"] for row in sel]
+            lo = [row[metric]["mean"] - row[metric]["ci_low"] for row in sel]
+            hi = [row[metric]["ci_high"] - row[metric]["mean"] for row in sel]
+            ax.bar(range(len(sel)), means, yerr=[lo, hi], capsize=3, color="tab:blue")
+            ax.set_xticks(
+                range(len(sel)), [row["agent"] for row in sel], rotation=45, ha="right", fontsize=7
+            )
+            ax.set_title(scenario)
+            ax.set_ylabel(label)
+            if metric == "mean_time_ratio":
+                ax.set_ylim(min(0.98, *means) - 0.01, max(means) + 0.02)
+        if drawn:
+            fig.tight_layout()
+            names.append(_save(fig, out / name))
+        plt.close(fig)
+    # trajectories from the paper's test start
+    tests = [
+        r
+        for r in ok
+        if r.get("test_start") and r["spec"]["seed"] == min(x["spec"]["seed"] for x in ok)
+    ]
+    if tests:
+        fig, ax = plt.subplots(figsize=(6.5, 5.5))
+        evader = tests[0]["test_start"]["paths"]["evader_0"]
+        e = np.array(evader)
+        ax.plot(e[:, 0], e[:, 1], "k--", label="evader (paper's law)")
+        for r in tests:
+            p = np.array(r["test_start"]["paths"]["pursuer_0"])
+            ax.plot(
+                p[:, 0],
+                p[:, 1],
+                label=f"{r['spec']['agent']}: {r['test_start']['outcome']} {r['test_start']['time']:.2f} s",
+            )
+        ax.plot(200, 113, "go", markersize=10, label="target")
+        ax.plot([11, 223, 223, 11, 11], [25, 25, 202, 202, 25], color="0.4")
+        ax.set_aspect("equal")
+        ax.set_title("from the paper's test start")
+        ax.legend(fontsize=7, loc="lower right")
+        fig.tight_layout()
+        names.append(_save(fig, out / "trajectories.png"))
+        plt.close(fig)
+    return names
+
+
+def _save(fig: Any, path: Path) -> str:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100)
+    write_bytes_atomic(path, buffer.getvalue())
+    return path.name

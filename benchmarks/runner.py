@@ -1,0 +1,149 @@
+"""One benchmark run: train an agent (if it learns) in a scenario with a seed, then evaluate it
+on the scenario's fixed evaluation starts. Pure of the executor: the same spec gives the
+same record on any machine."""
+
+from __future__ import annotations
+
+import json
+import time
+import traceback
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import twocars
+from agents.registry import agent_class, make_agent
+from agents.training import draw_starts, train_online
+from benchmarks.evaluate import play_games, summarise, time_ratios, trajectory
+from benchmarks.scenarios import get_scenario
+from twocars.io import write_json_atomic
+from twocars.starts import Start
+
+EVAL_SEED = 2010
+"""Seed of every scenario's evaluation starts; training starts use seed 1000 + run seed."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """What one run does."""
+
+    agent: str
+    scenario: str
+    seed: int
+    budget: int
+    """Training games (for agents that learn)."""
+    n_eval: int
+    """Evaluation starts."""
+    curve_every: int = 0
+    """Evaluate every this many training games (0: no learning curve)."""
+    curve_games: int = 50
+    """Evaluation starts used for the learning curve (the first of the evaluation set)."""
+    cache: str = ""
+    """Folder for the start sets shared across runs ('' : no cache)."""
+
+    @property
+    def run_id(self) -> str:
+        return f"{self.agent.replace(':', '.')}__{self.scenario}__seed{self.seed}"
+
+
+def start_set(scenario_name: str, kind: str, seed: int, n: int, cache: str = "") -> list[Start]:
+    """A scenario's training (``kind='train'``) or evaluation starts, cached on disk."""
+    scenario = get_scenario(scenario_name)
+    path = Path(cache) / f"{scenario_name}-{kind}-seed{seed}-n{n}.json" if cache else None
+    if path is not None and path.exists():
+        try:
+            data = json.loads(path.read_text())
+            return [{a: tuple(p) for a, p in s.items()} for s in data]  # type: ignore[misc]
+        except (json.JSONDecodeError, AttributeError, TypeError):
+            path.unlink()  # a corrupt cache entry: draw it again
+    starts = draw_starts(scenario.config(), n, seed, scenario.start_filter())
+    if path is not None:
+        write_json_atomic(path, starts)
+    return starts
+
+
+def optimal_times(scenario_name: str, starts: list[Start]) -> list[float] | None:
+    scenario = get_scenario(scenario_name)
+    if not scenario.capturable_only:
+        return None
+    from baselines.optimal import solve_start
+
+    config = scenario.config()
+    return [solve_start(config, s).time for s in starts]
+
+
+def execute(spec: RunSpec) -> dict[str, Any]:
+    """Run ``spec``; a failure is recorded (status 'failed', the error) rather than raised."""
+    record: dict[str, Any] = {"run_id": spec.run_id, "spec": asdict(spec), "status": "running"}
+    t_start = time.perf_counter()
+    try:
+        record.update(_execute(spec))
+        record["status"] = "ok"
+    except Exception as err:  # a crashed run must not stop the sweep: it is recorded
+        record["status"] = "failed"
+        record["error"] = f"{type(err).__name__}: {err}"
+        record["traceback"] = traceback.format_exc()
+    record["wall_time_s"] = time.perf_counter() - t_start
+    return record
+
+
+def _execute(spec: RunSpec) -> dict[str, Any]:
+    scenario = get_scenario(spec.scenario)
+    config = scenario.config()
+    reason = agent_class(spec.agent).unsupported(config, scenario.role)
+    if reason:
+        raise ValueError(f"{spec.agent} cannot play {spec.scenario}: {reason}")
+    agent = make_agent(spec.agent, config, role=scenario.role)
+    agent.seed(spec.seed)
+    opponents = scenario.opponents(config)
+    evaluation = start_set(spec.scenario, "eval", EVAL_SEED, spec.n_eval, spec.cache)
+    drivers = [a for a in config.agents if a.startswith(scenario.role)]
+    evaders = [a for a in config.agents if a.startswith("evader")]
+
+    def policies() -> dict[str, Any]:
+        return {**opponents, **dict.fromkeys(drivers, agent)}
+
+    def curve_point(_: Any) -> dict[str, float]:
+        games = play_games(config, policies(), evaluation[: spec.curve_games])
+        return summarise(games, evaders)
+
+    result: dict[str, Any] = {"training": None}
+    if agent.learns and spec.budget > 0:
+        agent.set_budget(spec.budget)
+        t0 = time.perf_counter()
+        train = start_set(spec.scenario, "train", 1000 + spec.seed, spec.budget, spec.cache)
+        starts_time = time.perf_counter() - t0
+        report = train_online(
+            agent,
+            config,
+            spec.budget,
+            spec.seed,
+            opponents,
+            learners=drivers,
+            starts=train,
+            evaluate_every=spec.curve_every,
+            evaluate=curve_point if spec.curve_every else None,
+        )
+        report.starts_time_s = starts_time
+        result["training"] = report.as_dict()
+    t0 = time.perf_counter()
+    games = play_games(config, policies(), evaluation)
+    metrics: dict[str, Any] = summarise(games, evaders)
+    best = optimal_times(spec.scenario, evaluation)
+    ratios = time_ratios(games, best) if best is not None else []
+    metrics["mean_time_ratio"] = float(np.mean(ratios)) if ratios else float("nan")
+    metrics["eval_wall_time_s"] = time.perf_counter() - t0
+    metrics["train_wall_time_s"] = result["training"]["wall_time_s"] if result["training"] else 0.0
+    metrics["env_steps"] = result["training"]["env_steps"] if result["training"] else 0
+    result["metrics"] = metrics
+    if spec.scenario == "paper_1v1":
+        t = trajectory(config, policies(), twocars.PAPER_TEST_START)
+        result["test_start"] = {
+            "paths": {a: p.round(3).tolist() for a, p in t["paths"].items()},
+            "outcome": t["final"]["pursuer_0"]["outcome"],
+            "point": list(t["final"]["pursuer_0"]["point"]),
+            "time": t["final"]["pursuer_0"]["time"],
+        }
+    return result

@@ -1,0 +1,62 @@
+"""The benchmark command: planning, errors, records, resume, failures, report."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmarks import run as bench
+from benchmarks.runner import RunSpec, execute, start_set
+
+
+def test_unknown_names_list_the_valid_ones(capsys):
+    with pytest.raises(SystemExit):
+        bench.main(["--suite", "nope"])
+    assert "valid suites" in capsys.readouterr().err
+    with pytest.raises(SystemExit, match="unknown agent 'nobody'.*facl"):
+        bench.main(["--agents", "nobody", "--list"])
+    with pytest.raises(SystemExit, match="unknown scenario 'arena51'.*paper_1v1"):
+        bench.main(["--scenarios", "arena51", "--list"])
+
+
+def test_list_prints_the_plan(capsys):
+    bench.main(["--suite", "quick", "--list"])
+    out = capsys.readouterr().out
+    assert "facl__paper_1v1__seed0" in out and "optimal x classic_1v1" in out
+
+
+def test_quick_sweep_writes_records_and_report_and_resumes(tmp_path, capsys):
+    args = ["--suite", "quick", "--agents", "facl,pn", "--scenarios", "paper_1v1,pursuit_2v1",
+            "--budget", "12", "--out", str(tmp_path), "--executor", "serial", "--no-progress"]  # fmt: skip
+    records = bench.main(args)
+    assert {r["status"] for r in records} == {"ok"} and len(records) == 4
+    saved = sorted(p.name for p in (tmp_path / "runs").glob("*.json"))
+    assert saved == sorted(f"{r['run_id']}.json" for r in records)
+    facl = json.loads((tmp_path / "runs" / "facl__paper_1v1__seed0.json").read_text())
+    assert facl["metrics"]["env_steps"] > 0 and facl["training"]["games"] == 12
+    assert 0.0 <= facl["metrics"]["capture_rate"] <= 1.0
+    assert (tmp_path / "report.md").exists() and (tmp_path / "summary.csv").exists()
+    assert (tmp_path / "capture_rate.png").exists()
+    assert "| paper_1v1 | pn |" in capsys.readouterr().out
+    again = bench.main([*args, "--resume"])
+    assert [r["wall_time_s"] for r in again] == [r["wall_time_s"] for r in records]  # not re-run
+
+
+def test_same_spec_same_record(tmp_path):
+    spec = RunSpec("facl", "paper_1v1", 3, 10, 10, cache=str(tmp_path))
+    a, b = execute(spec), execute(spec)
+    assert a["status"] == "ok" and a["metrics"]["capture_rate"] == b["metrics"]["capture_rate"]
+    assert a["training"]["env_steps"] == b["training"]["env_steps"]
+
+
+def test_a_crashed_run_is_recorded_not_raised(tmp_path):
+    record = execute(RunSpec("optimal", "classic_1v1", 0, 0, 5))
+    assert record["status"] == "failed" and "optimal" in record["error"]
+
+
+def test_start_cache_survives_corruption(tmp_path):
+    first = start_set("paper_1v1", "eval", 5, 4, str(tmp_path))
+    path = next(tmp_path.glob("*.json"))
+    path.write_text("{not json")
+    assert start_set("paper_1v1", "eval", 5, 4, str(tmp_path)) == first
