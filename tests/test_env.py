@@ -41,6 +41,8 @@ def test_unknown_missing_and_finished_agents(env):
         env.step({"pursuer_0": steer(0), "evader_0": steer(0), "pursuer_7": steer(0)})
     with pytest.raises(ValueError, match="missing actions.*evader_0"):
         env.step({"pursuer_0": steer(0)})
+    with pytest.raises(ValueError, match="unknown agent 'evader_7'"):
+        env.step({"pursuer_0": steer(0), "evader_7": steer(0)})
     with pytest.raises(ValueError, match="unknown agent"):
         env.action_space("nobody")
     e = twocars.parallel_env(n_evaders=2)

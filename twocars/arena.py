@@ -126,20 +126,22 @@ class Arena:
         Returns the step's ``Events``, or None when nothing happened.
         """
         dt = self.config.dt
-        bodies, heading, turn = self.bodies, self.heading, self.turn
-        for i in self.live:
-            w = self.max_turn[i] * steering[i]  # Eqs 19-20: theta' = (V / R) delta
+        bodies, heading, turn, live = self.bodies, self.heading, self.turn, self.live
+        max_turn, speed = self.max_turn, self.speed
+        sin, cos = math.sin, math.cos
+        for i in live:
+            w = max_turn[i] * steering[i]  # Eqs 19-20: theta' = (V / R) delta
             half = 0.5 * w * dt
-            v = self.speed[i] * (math.sin(half) / half if half != 0.0 else 1.0)
+            v = speed[i] * sin(half) / half if half != 0.0 else speed[i]
             chord = heading[i] + half  # the arc's chord: exact for a constant delta
             body = bodies[i]
-            _set_velocity(body, (v * math.cos(chord), v * math.sin(chord)))
+            _set_velocity(body, (v * cos(chord), v * sin(chord)))
             _set_angular_velocity(body, w)
             turn[i] = w
         self.space.step(dt)  # type: ignore[union-attr]
         self.steps += 1
         x, y = self.x, self.y
-        for i in self.live:
+        for i in live:
             body = bodies[i]
             x[i], y[i] = body.position
             heading[i] = body.angle

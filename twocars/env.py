@@ -161,6 +161,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self._c = closing_speed(config)
         self._far = reinforcement_far(config)
         self._opponent = [0] * len(self._names)  # whom each car chases or watches
+        self._steering = [0.0] * len(self._names)
         self._one_on_one = len(self._names) == 2  # then the pairing never changes
         self._captures = 0
         self._reached = 0
@@ -214,32 +215,51 @@ class PursuitEvasionEnv(ParallelEnv):
     # ---- step ---------------------------------------------------------------------------
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         """One joint action: the physics, then the game's bookkeeping."""
-        if not self.agents:
+        agents = self.agents
+        if not agents:
             raise RuntimeError("step() on a finished game: call reset() first")
         arena, names = self._arena, self._names
-        if len(actions) != len(self.agents):
+        if len(actions) != len(agents):
             self._check_action_keys(actions)
-        playing = list(arena.live)
-        steering = [0.0] * len(names)
+        playing = arena.live[:]
+        steering = self._steering
         for i in playing:
-            steering[i] = _steering(names[i], actions)
+            a = actions.get(names[i])
+            if type(a) is np.ndarray and a.shape == (1,):
+                v = float(a[0])
+                steering[i] = v if -1.0 <= v <= 1.0 else _steering(names[i], v)
+            else:
+                if names[i] not in actions:
+                    self._check_action_keys(actions)  # raises, naming the agents
+                steering[i] = _steering(names[i], a)
         events = arena.step(steering)  # the physics: one space.step(dt)
 
-        before, raw = self._raw, self._raw[:]  # observations relative to the same opponents
-        for i in playing:
-            raw[i] = self._relative(i)
+        before = self._raw
+        raw = before[:]  # observations relative to the same opponents as before the step
+        x, y, heading, speed, turn = arena.x, arena.y, arena.heading, arena.speed, arena.turn
+        opponent, target, rate_max, r = (
+            self._opponent,
+            self._target,
+            self._rate_max,
+            self._car_radius,
+        )
+        for i in playing:  # _relative(i), inlined: the hot path
+            j = opponent[i]
+            raw[i] = relative(
+                x[i], y[i], heading[i], speed[i], turn[i], x[j], y[j], heading[j], speed[j],
+                target, rate_max, r,
+            )  # fmt: skip
         self._raw = raw
         rewards = self._rewards(playing, before, raw)
         ended = {} if events is None else self._apply_events(events, rewards)
         if arena.steps >= self.max_cycles:  # time limit: truncation, not termination
             self._time_out(rewards, ended)
-        x, y, heading = arena.x, arena.y, arena.heading
         infos = {names[i]: {"pose": (x[i], y[i], heading[i])} for i in playing}
         if ended:
             terminations, truncations = self._finish(playing, ended, infos)
         else:
-            terminations = dict.fromkeys(self.agents, False)
-            truncations = dict.fromkeys(self.agents, False)
+            terminations = dict.fromkeys(agents, False)
+            truncations = terminations.copy()
         if not self._one_on_one and arena.live and self._assign():
             for i in arena.live:  # some opponents changed: observe the new ones
                 raw[i] = self._relative(i)
@@ -341,7 +361,8 @@ class PursuitEvasionEnv(ParallelEnv):
             if name not in self.agents:
                 raise ValueError(f"action for finished agent {name!r}; agents are {self.agents}")
         missing = [a for a in self.agents if a not in actions]
-        raise ValueError(f"missing actions for agents {missing}")
+        if missing:
+            raise ValueError(f"missing actions for agents {missing}")
 
     # ---- geometry -----------------------------------------------------------------------
     def _assign(self) -> bool:
@@ -398,12 +419,8 @@ class PursuitEvasionEnv(ParallelEnv):
         return state
 
 
-def _steering(name: str, actions: dict[str, Any]) -> float:
-    """The action of ``name`` as a float in [-1, 1]; bad input raises ``ValueError``."""
-    try:
-        a = actions[name]
-    except KeyError:
-        raise ValueError(f"missing action for agent {name!r}") from None
+def _steering(name: str, a: Any) -> float:
+    """The action ``a`` of ``name`` as a float in [-1, 1]; bad input raises ``ValueError``."""
     if type(a) is np.ndarray and a.shape == (1,):
         v = float(a[0])
     else:
