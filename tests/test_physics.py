@@ -115,3 +115,20 @@ def test_pure_pursuit_from_the_paper_test_start():
     assert infos["pursuer_0"]["outcome"] == "captured"
     assert np.hypot(*(np.array(infos["pursuer_0"]["point"]) - (129.0, 112.0))) < 2.0
     assert infos["pursuer_0"]["time"] == pytest.approx(7.0, abs=0.15)
+
+
+def test_fast_path_and_public_properties_give_the_same_game():
+    """The arena's direct Chipmunk calls and pymunk's public properties agree exactly."""
+    runs = []
+    for fast in (True, False):
+        env = twocars.parallel_env(n_pursuers=2)
+        env._arena.fast_path = fast
+        rng = np.random.default_rng(0)
+        env.reset(seed=4)
+        trace = []
+        while env.agents:
+            trace.append(
+                env.step({a: rng.uniform(-1, 1, 1).astype(np.float32) for a in env.agents})
+            )
+        runs.append(repr(trace))
+    assert runs[0] == runs[1]

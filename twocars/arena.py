@@ -29,8 +29,14 @@ from twocars.config import GameConfig
 Pose = tuple[float, float, float]
 
 PURSUER, EVADER, TARGET, WALL = 1, 2, 3, 4  # pymunk collision types
-# The properties' setters, called directly: Body.__setattr__ is a Python-level hook (hot path)
-_set_velocity = pymunk.Body.velocity.fset
+# The hot path calls pymunk's own cffi bindings of Chipmunk directly when they are there: the
+# public properties wrap the same calls in Python functions and a Vec2d per read (about
+# 1.5x the instructions per step). Without them (another pymunk layout), the properties.
+try:
+    from pymunk._chipmunk_cffi import lib as _chipmunk
+except ImportError:  # pragma: no cover - depends on pymunk's internals
+    _chipmunk = None
+_set_velocity = pymunk.Body.velocity.fset  # not Body.__setattr__, a Python-level hook
 _set_angular_velocity = pymunk.Body.angular_velocity.fset
 _CATEGORY = {PURSUER: 0b0001, EVADER: 0b0010, TARGET: 0b0100, WALL: 0b1000}
 _MASK = {PURSUER: 0b1010, EVADER: 0b1101, TARGET: 0b0010, WALL: 0b0011}  # whom each touches
@@ -67,6 +73,8 @@ class Arena:
         self.steps = 0
         self._pending: list[tuple[int, int, int]] = []  # (kind, a, b) from the handlers
         self.space: pymunk.Space | None = None
+        self.fast_path = True
+        """Call Chipmunk through pymunk's cffi bindings on the hot path (same results)."""
 
     # ---- world ----------------------------------------------------------------------------
     def _build(self) -> None:
@@ -82,6 +90,7 @@ class Arena:
             self.bodies.append(body)
             self.shapes.append(shape)
             self._shape_car[shape] = i
+        self._handles = [body._body for body in self.bodies]  # Chipmunk's cpBody pointers
         static = space.static_body
         if cfg.target is not None:
             space.add(_sensor(pymunk.Circle(static, cfg.target_radius, cfg.target), TARGET))
@@ -126,25 +135,35 @@ class Arena:
         Returns the step's ``Events``, or None when nothing happened.
         """
         dt = self.config.dt
-        bodies, heading, turn, live = self.bodies, self.heading, self.turn, self.live
+        heading, turn, live = self.heading, self.turn, self.live
         max_turn, speed = self.max_turn, self.speed
         sin, cos = math.sin, math.cos
+        fast = self.fast_path and _chipmunk is not None
+        handles, bodies = self._handles, self.bodies
         for i in live:
             w = max_turn[i] * steering[i]  # Eqs 19-20: theta' = (V / R) delta
             half = 0.5 * w * dt
             v = speed[i] * sin(half) / half if half != 0.0 else speed[i]
             chord = heading[i] + half  # the arc's chord: exact for a constant delta
-            body = bodies[i]
-            _set_velocity(body, (v * cos(chord), v * sin(chord)))
-            _set_angular_velocity(body, w)
+            velocity = (v * cos(chord), v * sin(chord))
+            if fast:
+                _chipmunk.cpBodySetVelocity(handles[i], velocity)
+                _chipmunk.cpBodySetAngularVelocity(handles[i], w)
+            else:
+                _set_velocity(bodies[i], velocity)
+                _set_angular_velocity(bodies[i], w)
             turn[i] = w
         self.space.step(dt)  # type: ignore[union-attr]
         self.steps += 1
         x, y = self.x, self.y
         for i in live:
-            body = bodies[i]
-            x[i], y[i] = body.position
-            heading[i] = body.angle
+            if fast:
+                p = _chipmunk.cpBodyGetPosition(handles[i])
+                x[i], y[i] = p.x, p.y
+                heading[i] = _chipmunk.cpBodyGetAngle(handles[i])
+            else:
+                x[i], y[i] = bodies[i].position
+                heading[i] = bodies[i].angle
         if not self._pending:
             return None
         return self._resolve()
@@ -190,7 +209,7 @@ class Arena:
     # ---- pickling: the space holds callbacks, so rebuild it from the state ----------------
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for key in ("space", "bodies", "shapes", "_shape_car"):
+        for key in ("space", "bodies", "shapes", "_shape_car", "_handles"):
             state.pop(key, None)
         state["_pending"] = []
         return state
