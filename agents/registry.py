@@ -32,6 +32,8 @@ _REGISTRY: dict[str, type[Agent] | str] = {
     "optimal": "baselines.optimal:OptimalPursuer",
     "seek_target": "baselines.classical:SeekTarget",
     "swerve": "baselines.classical:SwervingEvader",
+    "qlearning": "baselines.qlearning:QLearning",
+    "ppo": "baselines.ppo:PPOAgent",
 }
 
 

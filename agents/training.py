@@ -75,12 +75,16 @@ def train_online(
     evaluate_every: int = 0,
     evaluate: Callable[[Agent], dict[str, Any]] | None = None,
     progress: bool = False,
+    co_learners: Mapping[str, Agent] | None = None,
 ) -> TrainingReport:
     """Train ``agent`` for ``games`` games, driving ``learners`` (default: every car of its
-    role); ``evaluate(agent)`` every ``evaluate_every`` games fills the learning curve."""
+    role); ``co_learners`` (car -> agent) learn at the same time (simultaneous learning,
+    e.g. a learning evader, Eqs 10-11); ``opponents`` drive the rest.
+    ``evaluate(agent)`` every ``evaluate_every`` games fills the learning curve."""
     env = twocars.parallel_env(config=config)
     learners = list(learners or [a for a in env.possible_agents if a.startswith(agent.role)])
-    missing = [a for a in env.possible_agents if a not in learners and a not in opponents]
+    drivers: dict[str, Agent] = {**dict.fromkeys(learners, agent), **(co_learners or {})}
+    missing = [a for a in env.possible_agents if a not in drivers and a not in opponents]
     if missing:
         raise ValueError(f"no policy for the scripted agents {missing}")
     report = TrainingReport()
@@ -90,33 +94,38 @@ def train_online(
         report.starts_time_s = time.perf_counter() - t0
     if len(starts) < games:
         raise ValueError(f"{games} games need {games} starts, got {len(starts)}")
-    end_game = getattr(agent, "end_game", None)
+    distinct = list({id(a): a for a in drivers.values()}.values())
     elapsed = 0.0
     for game in tqdm(
         range(games), desc=f"training {agent.name}", disable=not progress, leave=False
     ):
         t0 = time.perf_counter()
         obs, _ = env.reset(options={"initial_state": starts[game]})
-        agent.begin_game()
+        for a in distinct:
+            a.begin_game()
         while any(a in env.agents for a in learners):
             actions, chosen = {}, {}
             for name in env.agents:
-                if name in learners:
-                    chosen[name] = agent.act(obs[name], explore=True)
+                if name in drivers:
+                    chosen[name] = drivers[name].act(obs[name], explore=True)
                     actions[name] = np.array([chosen[name]], np.float32)
                 else:
                     actions[name] = np.array([opponents[name](obs[name])], np.float32)
             next_obs, rewards, terms, truncs, infos = env.step(actions)
             for name, a in chosen.items():
-                agent.learn(obs[name], a, rewards[name], next_obs[name], terms[name], truncs[name])
-                if terms[name] or truncs[name]:
+                drivers[name].learn(
+                    obs[name], a, rewards[name], next_obs[name], terms[name], truncs[name]
+                )
+                if name in learners and (terms[name] or truncs[name]):
                     outcome = infos[name]["outcome"]
                     report.outcomes[outcome] = report.outcomes.get(outcome, 0) + 1
             obs = next_obs
             report.env_steps += 1
         report.games += 1
-        if end_game is not None:
-            end_game()
+        for a in distinct:
+            end_game = getattr(a, "end_game", None)
+            if end_game is not None:
+                end_game()
         elapsed += time.perf_counter() - t0
         if evaluate is not None and evaluate_every and (game + 1) % evaluate_every == 0:
             report.curve.append({"games": game + 1, **evaluate(agent)})

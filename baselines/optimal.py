@@ -189,6 +189,7 @@ class OptimalPursuer(Agent):
     still the optimal plan (Bellman), so it is kept rather than searched again."""
 
     name = "optimal"
+    needs_scripted_opponent = True  # it predicts the paper's evader; others cost a re-plan a step
 
     def __init__(self, config: GameConfig, role: str = "pursuer") -> None:
         reason = self.unsupported(config, role)

@@ -36,7 +36,7 @@ from benchmarks.runner import EVAL_SEED, RunSpec, execute, start_set
 from benchmarks.scenarios import SCENARIOS, get_scenario
 from twocars.io import write_json_atomic
 
-PURSUER_AGENTS = ("facl", "facl_improved", "pure_pursuit", "pn", "optimal")
+PURSUER_AGENTS = ("facl", "facl_improved", "qlearning", "ppo", "pure_pursuit", "pn", "optimal")
 
 
 @dataclass(frozen=True)
@@ -64,12 +64,16 @@ def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
         scenario = get_scenario(scenario_name)
         cls = agent_class(agent)
         reason = cls.unsupported(scenario.config(), scenario.role)
+        if not reason and scenario.co_learner and getattr(cls, "own_training", False):
+            reason = "trains in its own loop, not beside a learning opponent (no self-play)"
+        if not reason and scenario.co_learner and getattr(cls, "needs_scripted_opponent", False):
+            reason = "plans against the scripted evader's known path"
         if reason:
             if seed == suite.seeds[0]:
                 skipped.append(f"{agent} x {scenario_name}: {reason}")
             continue
-        if not cls.learns and seed != suite.seeds[0]:
-            continue  # a fixed law: every seed would give the same record
+        if not cls.learns and not scenario.co_learner and seed != suite.seeds[0]:
+            continue  # a fixed law against a fixed law: every seed would give the same record
         runs.append(
             RunSpec(
                 agent,
@@ -206,7 +210,7 @@ def sweep(
         | {
             (s.scenario, "train", 1000 + s.seed, s.budget, s.cache)
             for s in todo
-            if agent_class(s.agent).learns and s.budget
+            if (agent_class(s.agent).learns or get_scenario(s.scenario).co_learner) and s.budget
         }
     )
     bar = tqdm(total=len(starts) + len(todo), desc="benchmark", disable=not progress, initial=0)

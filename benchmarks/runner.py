@@ -98,6 +98,14 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
     agent = make_agent(spec.agent, config, role=scenario.role)
     agent.seed(spec.seed)
     opponents = scenario.opponents(config)
+    co_learners: dict[str, Any] = {}
+    if scenario.co_learner is not None:  # the other side learns too: one agent for its cars
+        other = "evader" if scenario.role == "pursuer" else "pursuer"
+        co_agent = make_agent(scenario.co_learner, config, role=other)
+        co_agent.seed(10_000 + spec.seed)
+        co_agent.set_budget(spec.budget)
+        co_learners = {a: co_agent for a in opponents}
+        opponents = {**opponents, **co_learners}
     evaluation = start_set(spec.scenario, "eval", EVAL_SEED, spec.n_eval, spec.cache)
     drivers = [a for a in config.agents if a.startswith(scenario.role)]
     evaders = [a for a in config.agents if a.startswith("evader")]
@@ -110,22 +118,32 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
         return summarise(games, evaders)
 
     result: dict[str, Any] = {"training": None}
-    if agent.learns and spec.budget > 0:
+    if (agent.learns or co_learners) and spec.budget > 0:
         agent.set_budget(spec.budget)
         t0 = time.perf_counter()
         train = start_set(spec.scenario, "train", 1000 + spec.seed, spec.budget, spec.cache)
         starts_time = time.perf_counter() - t0
-        report = train_online(
-            agent,
-            config,
-            spec.budget,
-            spec.seed,
-            opponents,
-            learners=drivers,
-            starts=train,
-            evaluate_every=spec.curve_every,
-            evaluate=curve_point if spec.curve_every else None,
-        )
+        if getattr(agent, "own_training", False):  # e.g. PPO: SB3's loop, no learning curve
+            if co_learners:
+                raise ValueError(
+                    f"{spec.agent} trains in its own loop, not beside a learning opponent"
+                )
+            report = agent.train(spec.budget, opponents, starts=train)  # type: ignore[attr-defined]
+            if spec.curve_every:
+                report.curve.append({"games": spec.budget, **curve_point(agent)})
+        elif agent.learns:  # the agent learns, with any co-learner at the same time
+            report = train_online(
+                agent, config, spec.budget, spec.seed, opponents, learners=drivers, starts=train,
+                evaluate_every=spec.curve_every, evaluate=curve_point if spec.curve_every else None,
+                co_learners=co_learners,
+            )  # fmt: skip
+        else:  # a fixed law: only the other side learns, against it
+            co_agent = next(iter(co_learners.values()))
+            report = train_online(
+                co_agent, config, spec.budget, spec.seed, dict.fromkeys(drivers, agent),
+                learners=list(co_learners), starts=train, evaluate_every=spec.curve_every,
+                evaluate=curve_point if spec.curve_every else None,
+            )  # fmt: skip
         report.starts_time_s = starts_time
         result["training"] = report.as_dict()
     t0 = time.perf_counter()
@@ -138,7 +156,7 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
     metrics["train_wall_time_s"] = result["training"]["wall_time_s"] if result["training"] else 0.0
     metrics["env_steps"] = result["training"]["env_steps"] if result["training"] else 0
     result["metrics"] = metrics
-    if spec.scenario == "paper_1v1":
+    if spec.scenario == "paper_1v1":  # the paper's test start, for the trajectory plot
         t = trajectory(config, policies(), twocars.PAPER_TEST_START)
         result["test_start"] = {
             "paths": {a: p.round(3).tolist() for a, p in t["paths"].items()},

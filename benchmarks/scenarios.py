@@ -24,6 +24,8 @@ class Scenario:
     capturable_only: bool = False
     """Draw only starts meeting condition 3 (needs the 1v1 game with a target); then the
     optimal capture time of each evaluation start is known."""
+    co_learner: str | None = None
+    """An agent that drives the other side and learns at the same time (None: scripted)."""
 
     def config(self) -> GameConfig:
         return make_config(self.preset, **self.overrides)
@@ -49,6 +51,12 @@ SCENARIOS: dict[str, Scenario] = {
             "paper_1v1",
             "the paper's game: one pursuer against the target-seeking evader, capturable starts",
             capturable_only=True,
+        ),
+        Scenario(
+            "learning_evader",
+            "the paper's game against a fuzzy actor-critic evader learning at the same time",
+            capturable_only=True,
+            co_learner="facl",
         ),
         Scenario(
             "classic_1v1",

@@ -1,0 +1,195 @@
+"""Tabular Q-learning over a discretisation of the fuzzy controller's inputs.
+
+The paper's argument for fuzzy control is that tables over discretised states and actions
+proliferate (Section 1). This baseline makes the comparison concrete:
+
+- state: each input (by default the paper's eps and eps_dot) cut into ``bins`` equal cells
+  over the same spans as the fuzzy sets (Fig. 18), values beyond the span in the end cells;
+- actions: ``n_actions`` evenly spaced steering values over [-1, 1];
+- epsilon-greedy exploration, epsilon falling linearly from ``epsilon_start`` to
+  ``epsilon_end`` over the training budget; greedy ties (unvisited cells) go to the
+  gentlest steering;
+- the same reinforcement (Eq. 45 from the observed distances) and discount (0.95), the
+  update ``Q(s, a) += alpha (r + gamma max_a' Q(s', a') - Q(s, a))`` (0 after the end).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any
+
+import numpy as np
+
+from agents.base import Agent
+from agents.registry import register
+from twocars.config import GameConfig
+from twocars.observation import index
+from twocars.rewards import closing_speed, reinforcement, reinforcement_far
+
+_D = int(index("distance")[0])
+
+
+@dataclass(frozen=True)
+class QParams:
+    """Hyper-parameters of the Q-learning baseline."""
+
+    inputs: tuple[str, ...] = ("eps", "eps_dot")
+    """Observation entries discretised into the state (the fuzzy controller's by default)."""
+    spans: tuple[tuple[float, float], ...] = ((-2.0, 2.0), (-1.5, 1.5))
+    """Range cut into cells per input (the fuzzy sets' spans, Fig. 18)."""
+    bins: int = 7
+    """Cells per input."""
+    n_actions: int = 5
+    """Steering values, evenly spaced over [-1, 1]."""
+    alpha: float = 0.1
+    gamma: float = 0.95
+    epsilon_start: float = 0.3
+    epsilon_end: float = 0.01
+    games: int = 1100
+    """Games over which epsilon falls (the fuzzy actor-critic's budget by default)."""
+    reward: str = "eq45"
+    """'eq45': Eq. 45 from the observed distances; 'env': the env's reward."""
+
+    def __post_init__(self) -> None:
+        if len(self.inputs) != len(self.spans) or not self.inputs:
+            raise ValueError(f"inputs {self.inputs} and spans {self.spans} must pair up")
+        index(*self.inputs)
+        if self.bins < 1 or self.n_actions < 2:
+            raise ValueError(
+                f"bins >= 1 and n_actions >= 2 are required, got {self.bins}, {self.n_actions}"
+            )
+        if not (0 < self.alpha <= 1 and 0 <= self.gamma < 1):
+            raise ValueError(
+                f"alpha in (0, 1] and gamma in [0, 1) are required, got {self.alpha}, {self.gamma}"
+            )
+        if not 0 <= self.epsilon_end <= self.epsilon_start <= 1:
+            raise ValueError("0 <= epsilon_end <= epsilon_start <= 1 is required")
+        if self.reward not in ("eq45", "env"):
+            raise ValueError(f"reward must be 'eq45' or 'env', got {self.reward!r}")
+
+
+@register("qlearning")
+class QLearning(Agent):
+    """Epsilon-greedy tabular Q-learning (see the module docstring)."""
+
+    name = "qlearning"
+    learns = True
+
+    def __init__(
+        self, config: GameConfig, role: str = "pursuer", seed: int | None = None, **params: Any
+    ):
+        super().__init__(config, role)
+        if role == "evader":
+            params = {
+                "inputs": ("target_angle", "eps"),
+                "spans": ((-2.0, 2.0), (-math.pi, math.pi)),
+                "reward": "env",
+                **params,
+            }
+        for key in ("inputs", "spans"):
+            if key in params:
+                params[key] = tuple(tuple(v) if isinstance(v, list) else v for v in params[key])
+        known = {f.name for f in fields(QParams)}
+        unknown = sorted(set(params) - known)
+        if unknown:
+            raise ValueError(
+                f"unknown Q-learning hyper-parameters {unknown}; valid: {sorted(known)}"
+            )
+        self.params = QParams(**params)
+        if role == "evader" and self.params.reward == "eq45":
+            raise ValueError("Eq. 45 rewards a pursuer; a learning evader uses reward='env'")
+        p = self.params
+        self._idx = [int(i) for i in index(*p.inputs)]
+        self.levels = np.linspace(-1.0, 1.0, p.n_actions)
+        self._levels = self.levels.tolist()
+        # greedy ties (an unvisited cell) go to the gentlest steering, straight ahead first
+        self._order = sorted(range(p.n_actions), key=lambda a: abs(self._levels[a]))
+        n_states = p.bins ** len(p.inputs)
+        self.q = [[0.0] * p.n_actions for _ in range(n_states)]
+        self._rng = np.random.default_rng(seed)
+        self._uniform: list[float] = []
+        self._last: tuple[int, int] | None = None
+        self.games_played = 0
+        self._c, self._far = closing_speed(config), reinforcement_far(config)
+
+    # ---- the table ----------------------------------------------------------------------
+    def state(self, obs: np.ndarray) -> int:
+        """The cell of ``obs`` (row-major over the inputs)."""
+        s, bins = 0, self.params.bins
+        for i, (lo, hi) in zip(self._idx, self.params.spans, strict=True):
+            k = int((float(obs[i]) - lo) / (hi - lo) * bins)
+            s = s * bins + (0 if k < 0 else bins - 1 if k >= bins else k)
+        return s
+
+    @property
+    def epsilon(self) -> float:
+        p = self.params
+        frac = min(self.games_played / max(p.games, 1), 1.0)
+        return p.epsilon_start + (p.epsilon_end - p.epsilon_start) * frac
+
+    def _random(self) -> float:
+        if not self._uniform:
+            self._uniform = self._rng.random(4096).tolist()
+        return self._uniform.pop()
+
+    # ---- the agent interface -----------------------------------------------------------
+    def seed(self, seed: int | None) -> None:
+        self._rng = np.random.default_rng(seed)
+        self._uniform = []
+
+    def set_budget(self, games: int) -> None:
+        self.params = replace(self.params, games=games)
+
+    def begin_game(self) -> None:
+        self._last = None
+
+    def end_game(self) -> None:
+        self.games_played += 1
+
+    def act(self, obs: np.ndarray, explore: bool = False) -> float:
+        s = self.state(obs)
+        row = self.q[s]
+        if explore and self._random() < self.epsilon:
+            a = int(self._random() * len(row))
+        else:
+            a = max(self._order, key=row.__getitem__)
+        self._last = (s, a)
+        return self._levels[a]
+
+    def learn(self, obs, action, reward, next_obs, terminated, truncated) -> None:  # type: ignore[no-untyped-def]
+        p = self.params
+        s = self.state(obs)
+        if self._last is not None and self._last[0] == s:
+            a = self._last[1]
+        else:  # the action index nearest the steering applied
+            a = int(np.argmin(np.abs(self.levels - action)))
+        if p.reward == "eq45":
+            d0, d1 = float(obs[_D]), float(next_obs[_D])
+            r = reinforcement(
+                d1, (d1 - d0) / self.config.dt, self._c, self.config.capture_radius, self._far
+            )
+        else:
+            r = reward
+        target = r if terminated else r + p.gamma * max(self.q[self.state(next_obs)])
+        row = self.q[s]
+        row[a] += p.alpha * (target - row[a])
+
+    # ---- saving -------------------------------------------------------------------------
+    @property
+    def table(self) -> np.ndarray:
+        p = self.params
+        return np.array(self.q).reshape(*(p.bins,) * len(p.inputs), p.n_actions)
+
+    def hyperparameters(self) -> dict[str, Any]:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(self.params).items()}
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"q": self.table, "games_played": np.array(self.games_played)}
+
+    def load_arrays(self, arrays: dict[str, np.ndarray]) -> None:
+        q = arrays["q"]
+        if q.shape != self.table.shape or not np.all(np.isfinite(q)):
+            raise ValueError(f"q must be a finite array of shape {self.table.shape}, got {q.shape}")
+        self.q = q.reshape(-1, self.params.n_actions).astype(np.float64).tolist()
+        self.games_played = int(arrays["games_played"])
