@@ -60,3 +60,32 @@ def test_start_cache_survives_corruption(tmp_path):
     path = next(tmp_path.glob("*.json"))
     path.write_text("{not json")
     assert start_set("paper_1v1", "eval", 5, 4, str(tmp_path)) == first
+
+
+def test_ray_executor_gives_the_local_executors_results(tmp_path):
+    ray = pytest.importorskip("ray")  # in the test extra; optional for users
+    args = ["--suite", "quick", "--agents", "facl,pn", "--scenarios", "paper_1v1,classic_1v1",
+            "--budget", "10", "--no-progress"]  # fmt: skip
+    local = bench.main(
+        [*args, "--out", str(tmp_path / "local"), "--executor", "process", "--workers", "2"]
+    )
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = bench.main([*args, "--out", str(tmp_path / "ray"), "--executor", "ray"])
+    finally:
+        ray.shutdown()
+    assert [r["run_id"] for r in local] == [r["run_id"] for r in remote]
+    for a, b in zip(local, remote, strict=True):
+        assert a["status"] == b["status"] == "ok"
+        assert a["metrics"]["capture_rate"] == b["metrics"]["capture_rate"]
+        assert a["metrics"]["env_steps"] == b["metrics"]["env_steps"]
+
+
+def test_perf_benchmark_measures_both_envs(tmp_path):
+    from benchmarks import perf
+
+    result = perf.main(["--steps", "300", "--repeats", "2", "--json", str(tmp_path / "perf.json")])
+    assert result["median_steps_per_s"]["twocars"] > 0
+    assert json.loads((tmp_path / "perf.json").read_text())["repeats"] == 2
+    if "mpe2_simple_tag" in result["median_steps_per_s"]:
+        assert result["ratio_vs_mpe2"] > 0
