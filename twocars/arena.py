@@ -29,6 +29,8 @@ from twocars.config import GameConfig
 Pose = tuple[float, float, float]
 
 PURSUER, EVADER, TARGET, WALL = 1, 2, 3, 4  # pymunk collision types
+LAG_PERIOD = 0.09  # s: the period at which Tables 1-2 were identified
+LAG_POLES = {"pursuer": (0.5380, 0.3624), "evader": (0.5156, 0.2243)}  # (speed, turn rate)
 # The hot path calls pymunk's own cffi bindings of Chipmunk directly when they are there: the
 # public properties wrap the same calls in Python functions and a Vec2d per read (about
 # 1.5x the instructions per step). Without them (another pymunk layout), the properties.
@@ -64,6 +66,9 @@ class Arena:
         self.n_cars = n_p + n_e
         self.speed = [config.pursuer_speed] * n_p + [config.evader_speed] * n_e
         self.max_turn = [config.pursuer_turn_rate] * n_p + [config.evader_turn_rate] * n_e
+        self.v = list(self.speed)  # current forward speed, px/s (below V only with the lag)
+        # first-order actuator poles per LAG_PERIOD (Tables 1-2): (speed, turn rate)
+        self.poles = [LAG_POLES["pursuer"]] * n_p + [LAG_POLES["evader"]] * n_e
         self.x = [0.0] * self.n_cars
         self.y = [0.0] * self.n_cars
         self.heading = [0.0] * self.n_cars
@@ -71,6 +76,7 @@ class Arena:
         self.alive = [False] * self.n_cars
         self.live: list[int] = []
         self.steps = 0
+        self.time = 0.0  # game time, s
         self._pending: list[tuple[int, int, int]] = []  # (kind, a, b) from the handlers
         self.space: pymunk.Space | None = None
         self.fast_path = True
@@ -120,6 +126,8 @@ class Arena:
             self.remove(i)
         self._pending.clear()
         self.steps = 0
+        self.time = 0.0
+        self.v = [0.0] * self.n_cars if self.config.actuator_lag else list(self.speed)
         for i, (x, y, th) in enumerate(poses):
             self.x[i], self.y[i], self.heading[i], self.turn[i] = float(x), float(y), float(th), 0.0
             body = self.bodies[i]
@@ -129,21 +137,26 @@ class Arena:
             self.alive[i] = True
         self.live = list(range(self.n_cars))
 
-    def step(self, steering: Sequence[float]) -> Events | None:
-        """Move every live car for one ``dt`` with steering ``steering[i]`` in [-1, 1].
-
-        Returns the step's ``Events``, or None when nothing happened.
-        """
-        dt = self.config.dt
+    def step(self, steering: Sequence[float], dt: float | None = None) -> Events | None:
+        """Move every live car for one step (``dt``, default the config's) with steering
+        ``steering[i]`` in [-1, 1]. Returns the step's ``Events``, or None when nothing
+        happened."""
+        dt = self.config.dt if dt is None else dt
         heading, turn, live = self.heading, self.turn, self.live
-        max_turn, speed = self.max_turn, self.speed
+        max_turn, speed, current = self.max_turn, self.speed, self.v
+        lag = self.config.actuator_lag
         sin, cos = math.sin, math.cos
         fast = self.fast_path and _chipmunk is not None
         handles, bodies = self._handles, self.bodies
         for i in live:
-            w = max_turn[i] * steering[i]  # Eqs 19-20: theta' = (V / R) delta
+            if lag:  # Tables 1-2: y[k+1] = a y[k] + (1 - a) y_steady, a per LAG_PERIOD
+                a_v, a_w = (p ** (dt / LAG_PERIOD) for p in self.poles[i])
+                w = a_w * turn[i] + (1.0 - a_w) * max_turn[i] * steering[i]
+                current[i] = a_v * current[i] + (1.0 - a_v) * speed[i]
+            else:
+                w = max_turn[i] * steering[i]  # Eqs 19-20: theta' = (V / R) delta
             half = 0.5 * w * dt
-            v = speed[i] * sin(half) / half if half != 0.0 else speed[i]
+            v = current[i] * sin(half) / half if half != 0.0 else current[i]
             chord = heading[i] + half  # the arc's chord: exact for a constant delta
             velocity = (v * cos(chord), v * sin(chord))
             if fast:
@@ -155,6 +168,7 @@ class Arena:
             turn[i] = w
         self.space.step(dt)  # type: ignore[union-attr]
         self.steps += 1
+        self.time += dt
         x, y = self.x, self.y
         for i in live:
             if fast:
@@ -201,11 +215,6 @@ class Arena:
     def pose(self, i: int) -> Pose:
         return (self.x[i], self.y[i], self.heading[i])
 
-    @property
-    def time(self) -> float:
-        """Game time, s."""
-        return self.steps * self.config.dt
-
     # ---- pickling: the space holds callbacks, so rebuild it from the state ----------------
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -218,12 +227,14 @@ class Arena:
         self.__dict__.update(state)
         self.space = None
         alive, live, steps, turn = list(self.alive), list(self.live), self.steps, list(self.turn)
+        game_time, v = self.time, list(self.v)
         self.live, self.alive = [], [False] * self.n_cars
         self.reset([self.pose(i) for i in range(self.n_cars)])
         for i in range(self.n_cars):
             if not alive[i]:
                 self.remove(i)
         self.live, self.steps, self.turn = live, steps, turn
+        self.time, self.v = game_time, v
 
 
 def _sensor(shape: pymunk.Shape, kind: int) -> pymunk.Shape:

@@ -62,8 +62,26 @@ class GameConfig:
     start_min_distance: float = 30.0
     """Sampled starts keep every pursuer at least this far from every evader, px."""
 
+    # ---- robot realism (Sections 5.2, 6, 8; PAPER_NOTES section 4): all off by default ----
+    position_noise: float = 0.0
+    """Camera noise: std of the Gaussian error on the observed x and y, px."""
+    heading_noise: float = 0.0
+    """Camera noise: std of the Gaussian error on the observed headings, rad."""
+    dt_jitter: float = 0.0
+    """Std of the step's duration around dt, s (Fig. 8: mean 0.09 s, about 0.05-0.19 s)."""
+    dt_range: tuple[float, float] = (0.05, 0.19)
+    """Bounds of a jittered step's duration, s."""
+    packet_loss: float = 0.0
+    """Probability that an agent's observation is lost in a step: it acts on its last one."""
+    actuator_lag: bool = False
+    """First-order speed and turn-rate lag of Tables 1-2 (poles 0.5380/0.3624 pursuer,
+    0.5156/0.2243 evader per 0.09 s), gains scaled so that the steady states are the
+    Section 7 speeds and turn rates (PAPER_NOTES decision); the cars start at rest."""
+    eps_dot_filter: int = 1
+    """Running average of eps_dot over this many steps (the experiment's low-pass); 1: none."""
+
     def __post_init__(self) -> None:
-        for name in ("n_pursuers", "n_evaders", "max_cycles"):
+        for name in ("n_pursuers", "n_evaders", "max_cycles", "eps_dot_filter"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
@@ -79,10 +97,22 @@ class GameConfig:
             _positive(name, getattr(self, name))
         for name in ("capture_reward", "loss_reward"):
             _finite(name, getattr(self, name))
-        for name in ("start_margin", "start_min_distance"):
+        for name in (
+            "start_margin",
+            "start_min_distance",
+            "position_noise",
+            "heading_noise",
+            "dt_jitter",
+        ):
             _finite(name, getattr(self, name))
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        _finite("packet_loss", self.packet_loss)
+        if not 0.0 <= self.packet_loss < 1.0:
+            raise ValueError(f"packet_loss must be in [0, 1), got {self.packet_loss!r}")
+        lo, hi = self.dt_range
+        if not (0 < lo <= self.dt <= hi):
+            raise ValueError(f"dt_range {self.dt_range} must hold dt ({self.dt}) with 0 < low")
         if self.reward_far is not None:
             _positive("reward_far", self.reward_far)
             if self.reward_far <= self.capture_radius:
@@ -107,7 +137,10 @@ class GameConfig:
                 raise ValueError(f"target {self.target} lies outside the arena {self.arena}")
         if 2 * self.start_margin >= min(x1 - x0, y1 - y0):
             raise ValueError(f"start_margin {self.start_margin} leaves no room in {self.arena}")
-        if self.pursuer_speed * self.dt > self.capture_radius / 2:
+        if (
+            self.pursuer_speed * max(self.dt, self.dt_range[1] if self.dt_jitter else 0.0)
+            > self.capture_radius / 2
+        ):
             raise ValueError(
                 f"dt ({self.dt} s) is too long: a pursuer would move "
                 f"{self.pursuer_speed * self.dt:.3g} px per step, more than half the capture "
@@ -124,6 +157,14 @@ class GameConfig:
     def evader_turn_radius(self) -> float:
         """R_e, px (49.17 px for the paper)."""
         return self.evader_speed / self.evader_turn_rate
+
+    @property
+    def realistic(self) -> bool:
+        """Whether any of the robot-realism disturbances is on."""
+        return bool(
+            self.position_noise or self.heading_noise or self.dt_jitter or self.packet_loss
+            or self.actuator_lag or self.eps_dot_filter > 1
+        )  # fmt: skip
 
     @property
     def car_radius(self) -> float:
@@ -157,7 +198,7 @@ class GameConfig:
         unknown = sorted(set(kwargs) - set(FIELDS))
         if unknown:
             raise ValueError(f"unknown config keys {unknown}; valid keys: {list(FIELDS)}")
-        for key in ("arena", "target"):
+        for key in ("arena", "target", "dt_range"):
             if isinstance(kwargs.get(key), list):
                 kwargs[key] = tuple(kwargs[key])
         return cls(**kwargs)
@@ -179,8 +220,18 @@ FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(GameConfig))
 PRESETS: dict[str, dict[str, Any]] = {
     "paper": {},
     "classic": {"target": None},
+    "experiment": {
+        "position_noise": 1.0,
+        "heading_noise": 0.05,
+        "dt_jitter": 0.02,
+        "packet_loss": 0.05,
+        "actuator_lag": True,
+        "eps_dot_filter": 3,
+    },
 }
-"""Named configurations: ``paper`` (Section 7) and ``classic`` (no target, Eq. 25)."""
+"""Named configurations: ``paper`` (Section 7), ``classic`` (no target, Eq. 25) and
+``experiment`` (the paper's robots in simulation: camera noise, jittered steps, lost
+packets, actuator lag, the low-pass on eps_dot)."""
 
 
 def make_config(preset: str = "paper", **overrides: Any) -> GameConfig:

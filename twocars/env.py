@@ -17,7 +17,7 @@ from twocars.rewards import closing_speed, evader_progress, reinforcement, reinf
 from twocars.starts import Start, StartFilter, sample_start, validate_start
 
 _F32 = np.float32
-_D, _T = (int(k) for k in index("distance", "target_distance"))
+_D, _T, _EPS_DOT = (int(k) for k in index("distance", "target_distance", "eps_dot"))
 End = tuple[str, tuple[float, float]]  # (outcome, point) of a car whose game ended
 
 
@@ -162,6 +162,8 @@ class PursuitEvasionEnv(ParallelEnv):
         self._far = reinforcement_far(config)
         self._opponent = [0] * len(self._names)  # whom each car chases or watches
         self._steering = [0.0] * len(self._names)
+        self._realistic = config.realistic  # camera noise, jitter, packet loss, lag, filter
+        self._jitter = config.dt_jitter > 0
         self._one_on_one = len(self._names) == 2  # then the pairing never changes
         self._captures = 0
         self._reached = 0
@@ -206,7 +208,12 @@ class PursuitEvasionEnv(ParallelEnv):
         if self.render_mode is not None:  # start the trails now; draw only when asked
             self._make_renderer().reset(self)
         self._raw = [self._relative(i) for i in range(len(self._names))]
-        obs = {a: np.array(self._raw[i], dtype=_F32) for i, a in enumerate(self._names)}
+        if self._realistic:
+            self._last_obs: dict[str, np.ndarray] = {}
+            self._rate_history = [[] for _ in self._names]
+            obs = self._observe_realistic(list(range(len(self._names))), self._raw, fresh=True)
+        else:
+            obs = {a: np.array(self._raw[i], dtype=_F32) for i, a in enumerate(self._names)}
         infos = {a: {"pose": self._arena.pose(i)} for i, a in enumerate(self._names)}
         if self.render_mode == "human":
             self.render()
@@ -232,11 +239,12 @@ class PursuitEvasionEnv(ParallelEnv):
                 if names[i] not in actions:
                     self._check_action_keys(actions)  # raises, naming the agents
                 steering[i] = _steering(names[i], a)
-        events = arena.step(steering)  # the physics: one space.step(dt)
+        dt = self._draw_dt() if self._jitter else None  # a jittered step (Fig. 8)
+        events = arena.step(steering, dt)  # the physics: one space.step(dt)
 
         before = self._raw
         raw = before[:]  # observations relative to the same opponents as before the step
-        x, y, heading, speed, turn = arena.x, arena.y, arena.heading, arena.speed, arena.turn
+        x, y, heading, speed, turn = arena.x, arena.y, arena.heading, arena.v, arena.turn
         opponent, target, rate_max, r = (
             self._opponent,
             self._target,
@@ -250,7 +258,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 target, rate_max, r,
             )  # fmt: skip
         self._raw = raw
-        rewards = self._rewards(playing, before, raw)
+        rewards = self._rewards(playing, before, raw, dt or self.config.dt)
         ended = {} if events is None else self._apply_events(events, rewards)
         if arena.steps >= self.max_cycles:  # time limit: truncation, not termination
             self._time_out(rewards, ended)
@@ -263,7 +271,10 @@ class PursuitEvasionEnv(ParallelEnv):
         if not self._one_on_one and arena.live and self._assign():
             for i in arena.live:  # some opponents changed: observe the new ones
                 raw[i] = self._relative(i)
-        obs = {names[i]: np.array(raw[i], dtype=_F32) for i in playing}
+        if self._realistic:
+            obs = self._observe_realistic(playing, raw)
+        else:
+            obs = {names[i]: np.array(raw[i], dtype=_F32) for i in playing}
         if self.render_mode is not None:
             self._record_and_show()
         return obs, rewards, terminations, truncations, infos
@@ -275,12 +286,16 @@ class PursuitEvasionEnv(ParallelEnv):
             self.render()
 
     def _rewards(
-        self, playing: list[int], before: list[tuple[float, ...]], after: list[tuple[float, ...]]
+        self,
+        playing: list[int],
+        before: list[tuple[float, ...]],
+        after: list[tuple[float, ...]],
+        dt: float,
     ) -> dict[str, float]:
         """Step rewards from the observations before and after the step, relative to the same
         opponents: Eq. 45 for pursuers, progress for evaders (``twocars.rewards``)."""
         cfg, names, n_p = self.config, self._names, self._n_p
-        c, near, far, dt = self._c, cfg.capture_radius, self._far, cfg.dt
+        c, near, far = self._c, cfg.capture_radius, self._far
         no_target = self._target is None
         rewards: dict[str, float] = {}
         for i in playing:
@@ -387,11 +402,58 @@ class PursuitEvasionEnv(ParallelEnv):
     def _relative(self, i: int) -> tuple[float, ...]:
         """Car i's observation entries (``twocars.observation.NAMES``) as floats."""
         a, j = self._arena, self._opponent[i]
-        x, y, heading, speed = a.x, a.y, a.heading, a.speed
+        x, y, heading, speed = a.x, a.y, a.heading, a.v
         return relative(
             x[i], y[i], heading[i], speed[i], a.turn[i], x[j], y[j], heading[j], speed[j],
             self._target, self._rate_max, self._car_radius,
         )  # fmt: skip
+
+    # ---- robot realism (the experiment preset; off by default) ----------------------------
+    def _draw_dt(self) -> float:
+        lo, hi = self.config.dt_range
+        return float(
+            np.clip(self.config.dt + self.config.dt_jitter * self._rng.standard_normal(), lo, hi)
+        )
+
+    def _observe_realistic(
+        self, playing: list[int], raw: list[tuple[float, ...]], fresh: bool = False
+    ) -> dict[str, np.ndarray]:
+        """What the agents see through the camera: every car's pose with Gaussian noise
+        (drawn once per car and step), eps_dot averaged over the last ``eps_dot_filter``
+        steps, and, with probability ``packet_loss``, the agent's previous observation."""
+        cfg, a, names, rng = self.config, self._arena, self._names, self._rng
+        n = len(names)
+        seen = raw
+        if cfg.position_noise or cfg.heading_noise:
+            ex = cfg.position_noise * rng.standard_normal(n)
+            ey = cfg.position_noise * rng.standard_normal(n)
+            eh = cfg.heading_noise * rng.standard_normal(n)
+            x = [a.x[i] + ex[i] for i in range(n)]
+            y = [a.y[i] + ey[i] for i in range(n)]
+            h = [a.heading[i] + eh[i] for i in range(n)]
+            seen = list(raw)
+            for i in playing:
+                j = self._opponent[i]
+                seen[i] = relative(
+                    x[i], y[i], h[i], a.v[i], a.turn[i], x[j], y[j], h[j], a.v[j],
+                    self._target, self._rate_max, self._car_radius,
+                )  # fmt: skip
+        lost = rng.random(n) < cfg.packet_loss if cfg.packet_loss and not fresh else None
+        obs = {}
+        for i in playing:
+            name = names[i]
+            if lost is not None and lost[i] and name in self._last_obs:
+                obs[name] = self._last_obs[name].copy()  # the packet was lost: act on the last
+                continue
+            values = np.array(seen[i], dtype=_F32)
+            if cfg.eps_dot_filter > 1:  # running average of eps_dot (the experiment's filter)
+                history = self._rate_history[i]
+                history.append(float(values[_EPS_DOT]))
+                del history[: -cfg.eps_dot_filter]
+                values[_EPS_DOT] = sum(history) / len(history)
+            self._last_obs[name] = values
+            obs[name] = values.copy()
+        return obs
 
     # ---- rendering ----------------------------------------------------------------------
     def render(self) -> np.ndarray | None:
