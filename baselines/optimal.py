@@ -229,7 +229,8 @@ class OptimalPursuer(Agent):
         if self._path is not None:
             self._k += 1
             xs, ys, _ = self._path
-            if self._k < len(xs) and math.hypot(xs[self._k] - ex, ys[self._k] - ey) < 0.05:
+            tolerance = 0.05 + 3.0 * self.config.position_noise  # camera noise is no stray
+            if self._k < len(xs) and math.hypot(xs[self._k] - ex, ys[self._k] - ey) < tolerance:
                 return False
         self._path, self._k = evader_path(self.config, (ex, ey, eth)), 0
         return True

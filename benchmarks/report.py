@@ -68,6 +68,26 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def robustness_table(records: list[dict[str, Any]]) -> str:
+    """Capture rate per agent without and under each disturbance (mean over seeds)."""
+    runs = [r for r in records if r["status"] == "ok" and r.get("robustness")]
+    if not runs:
+        return ""
+    labels = list(runs[0]["robustness"])
+    by_agent: dict[str, list[dict[str, Any]]] = defaultdict(list)
+    for r in runs:
+        by_agent[r["spec"]["agent"]].append(r)
+    lines = ["| agent | none | " + " | ".join(labels) + " |", "|" + "---|" * (len(labels) + 2)]
+    for agent, rs in sorted(by_agent.items()):
+        cells = [f"{aggregate([x['metrics']['capture_rate'] for x in rs])['mean']:.3f}"]
+        cells += [
+            f"{aggregate([x['robustness'][d]['capture_rate'] for x in rs])['mean']:.3f}"
+            for d in labels
+        ]
+        lines.append(f"| {agent} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def csv_text(rows: list[dict[str, Any]]) -> str:
     buffer = io.StringIO()
     writer = csv.writer(buffer)
@@ -89,6 +109,7 @@ def write_report(out: Path, records: list[dict[str, Any]], title: str) -> str:
     table = markdown_table(rows)
     figures = plot(out, records, rows)
     failures = [r for r in records if r["status"] != "ok"]
+    robust = robustness_table(records)
     text = [
         f"# {title}",
         "",
@@ -96,6 +117,12 @@ def write_report(out: Path, records: list[dict[str, Any]], title: str) -> str:
         "",
         table,
     ]
+    if robust:
+        text += [
+            "## Robustness: paper_1v1 agents, trained without disturbances (capture rate)",
+            "",
+            robust,
+        ]
     if failures:
         text += (
             ["## Failed runs", ""]

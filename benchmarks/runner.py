@@ -18,11 +18,22 @@ from agents.registry import agent_class, make_agent
 from agents.training import draw_starts, train_online
 from benchmarks.evaluate import play_games, summarise, time_ratios, trajectory
 from benchmarks.scenarios import get_scenario
+from twocars.config import make_config
 from twocars.io import write_json_atomic
 from twocars.starts import Start
 
 EVAL_SEED = 2010
 """Seed of every scenario's evaluation starts; training starts use seed 1000 + run seed."""
+
+DISTURBANCES: dict[str, dict[str, Any]] = {
+    "camera noise": {"position_noise": 1.0, "heading_noise": 0.05},
+    "jittered steps": {"dt_jitter": 0.02},
+    "lost packets": {"packet_loss": 0.05},
+    "actuator lag": {"actuator_lag": True},
+    "experiment": make_config("experiment").to_dict(),
+}
+"""Robustness: the ``paper_1v1`` agents, trained without disturbances, evaluated under each
+disturbance alone and under the whole ``experiment`` preset (eps_dot filter included)."""
 
 
 @dataclass(frozen=True)
@@ -156,6 +167,15 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
     metrics["train_wall_time_s"] = result["training"]["wall_time_s"] if result["training"] else 0.0
     metrics["env_steps"] = result["training"]["env_steps"] if result["training"] else 0
     result["metrics"] = metrics
+    if scenario.robustness:
+        result["robustness"] = {}
+        for label, overrides in DISTURBANCES.items():
+            disturbed = config.replace(**overrides)
+            played = play_games(disturbed, policies(), evaluation)
+            figures = summarise(played, evaders)
+            ratios = time_ratios(played, best) if best is not None else []
+            figures["mean_time_ratio"] = float(np.mean(ratios)) if ratios else float("nan")
+            result["robustness"][label] = figures
     if spec.scenario == "paper_1v1":  # the paper's test start, for the trajectory plot
         t = trajectory(config, policies(), twocars.PAPER_TEST_START)
         result["test_start"] = {

@@ -26,6 +26,8 @@ class Scenario:
     optimal capture time of each evaluation start is known."""
     co_learner: str | None = None
     """An agent that drives the other side and learns at the same time (None: scripted)."""
+    robustness: bool = False
+    """Also evaluate under each disturbance of ``benchmarks.runner.DISTURBANCES``."""
 
     def config(self) -> GameConfig:
         return make_config(self.preset, **self.overrides)
@@ -51,6 +53,7 @@ SCENARIOS: dict[str, Scenario] = {
             "paper_1v1",
             "the paper's game: one pursuer against the target-seeking evader, capturable starts",
             capturable_only=True,
+            robustness=True,
         ),
         Scenario(
             "learning_evader",

@@ -36,6 +36,14 @@ def test_quick_sweep_writes_records_and_report_and_resumes(tmp_path, capsys):
     facl = json.loads((tmp_path / "runs" / "facl__paper_1v1__seed0.json").read_text())
     assert facl["metrics"]["env_steps"] > 0 and facl["training"]["games"] == 12
     assert 0.0 <= facl["metrics"]["capture_rate"] <= 1.0
+    assert set(facl["robustness"]) == {
+        "camera noise",
+        "jittered steps",
+        "lost packets",
+        "actuator lag",
+        "experiment",
+    }
+    assert "## Robustness" in (tmp_path / "report.md").read_text()
     assert (tmp_path / "report.md").exists() and (tmp_path / "summary.csv").exists()
     assert (tmp_path / "capture_rate.png").exists()
     assert "| paper_1v1 | pn |" in capsys.readouterr().out
