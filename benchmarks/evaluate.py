@@ -85,3 +85,29 @@ def time_ratios(games: Sequence[dict[str, Any]], optimal_times: Sequence[float])
         if info["outcome"] == "captured" and np.isfinite(best) and best > 0:
             out.append(info["time"] / best)
     return out
+
+
+def play_games_batched(
+    config: GameConfig, policies: Mapping[str, Policy], starts: Sequence[Start]
+) -> list[dict[str, Any]]:
+    """``play_games`` on batched arenas (``twocars.batch``): every start at once, the same
+    outcomes as the single env."""
+    from twocars.batch import OUTCOMES, BatchGame, steer_many
+
+    game = BatchGame(config, len(starts))
+    game.reset(list(starts))
+    obs = game.observe()
+    names = config.agents
+    laws = [policies[a] for a in names]
+    games: list[dict[str, Any]] = [{"outcomes": {}, "steps": 0} for _ in starts]
+    while game.alive.any():
+        steering = steer_many(laws, obs, game.alive)
+        obs, _, terminated, truncated, outcome = game.step(steering)
+        for a, i in np.argwhere(terminated | truncated):
+            games[a]["outcomes"][names[i]] = {
+                "outcome": OUTCOMES[int(outcome[a, i])],
+                "time": float(game.steps[a]) * config.dt,
+                "point": (float(game.x[a, i]), float(game.y[a, i])),
+            }
+            games[a]["steps"] = int(game.steps[a])
+    return games

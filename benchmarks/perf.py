@@ -1,6 +1,6 @@
 """Env-steps per second of the 1v1 parallel env, beside MPE2's ``simple_tag_v3`` when installed.
 
-    python -m benchmarks.perf [--steps 100000] [--repeats 5] [--json out.json]
+    python -m benchmarks.perf [--steps 100000] [--repeats 5] [--json out.json] [--batch 4096]
 
 Both envs are stepped with random actions drawn beforehand (so the timing is the env's, not
 the sampler's), resetting whenever a game ends; each figure is the median of ``--repeats``
@@ -76,6 +76,44 @@ def measure(steps: int, repeats: int) -> dict[str, Any]:
     return result
 
 
+def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> float:
+    """Env-steps per second of ``n`` batched arenas (``twocars.batch``) stepped with random
+    actions, observations and rewards included, finished arenas restarted from a pool of
+    starts drawn beforehand."""
+    from twocars.batch import BatchGame
+    from twocars.starts import sample_start
+
+    cfg = twocars.make_config()
+    rng = np.random.default_rng(seed)
+    pool = [sample_start(cfg, rng) for _ in range(256)]
+    game = BatchGame(cfg, n)
+    game.reset([pool[k % 256] for k in range(n)])
+    actions = rng.uniform(-1.0, 1.0, (8, n, game.n_cars))
+    start = time.perf_counter()
+    for k in range(steps):
+        game.step(actions[k % 8])
+        done = ~game.alive.any(axis=1)
+        if done.any():
+            game.reset([pool[(k + j) % 256] for j in range(int(done.sum()))], mask=done)
+    return n * steps / (time.perf_counter() - start)
+
+
+def vmas_steps_per_second(n: int, steps: int) -> float | None:
+    """VMAS ``simple_tag`` (1 adversary, 1 good agent) on the CPU, if vmas is installed."""
+    try:
+        import torch
+        import vmas
+    except ImportError:
+        return None
+    env = vmas.make_env("simple_tag", num_envs=n, device="cpu", continuous_actions=True,
+                        num_good_agents=1, num_adversaries=1, num_landmarks=0)  # fmt: skip
+    env.reset()
+    start = time.perf_counter()
+    for _ in range(steps):
+        env.step([torch.rand(n, 2) * 2 - 1 for _ in env.agents])
+    return n * steps / (time.perf_counter() - start)
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -83,6 +121,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--steps", type=int, default=100_000, help="env-steps per run")
     parser.add_argument("--repeats", type=int, default=5, help="runs per env (median)")
     parser.add_argument("--json", help="also write the result to this JSON file")
+    parser.add_argument("--batch", type=int, default=0, help="also time this many batched arenas")
     args = parser.parse_args(argv)
     if args.steps < 1 or args.repeats < 1:
         parser.error("--steps and --repeats must be >= 1")
@@ -93,6 +132,28 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print(f"{'ratio':>18}: {result['ratio_vs_mpe2']:.1f}x MPE2")
     else:
         print("mpe2 not installed (pip install 'twocars[peers]'): no ratio")
+    if args.batch:
+        batch_steps = max(20, args.steps // args.batch)
+        runs = [
+            batched_steps_per_second(args.batch, batch_steps, seed=r) for r in range(args.repeats)
+        ]
+        result["batched"] = {
+            "arenas": args.batch,
+            "median_steps_per_s": statistics.median(runs),
+            "runs": runs,
+        }
+        print(
+            f"{'batched':>18}: {result['batched']['median_steps_per_s']:>10,.0f} env-steps/s at {args.batch} arenas"
+        )
+        vmas = vmas_steps_per_second(args.batch, batch_steps)
+        if vmas is not None:
+            result["batched"]["vmas_steps_per_s"] = vmas
+            result["batched"]["ratio_vs_vmas"] = result["batched"]["median_steps_per_s"] / vmas
+            print(
+                f"{'vmas simple_tag':>18}: {vmas:>10,.0f} env-steps/s ({result['batched']['ratio_vs_vmas']:.2f}x)"
+            )
+        else:
+            print("vmas not installed: no batched comparison")
     if args.json:
         write_json_atomic(args.json, result)
     return result

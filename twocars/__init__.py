@@ -44,10 +44,15 @@ def _register() -> None:
     if "twocars/PursuitEvasion-v0" not in pettingzoo.parallel_registry:
         pettingzoo.register("parallel", "twocars/PursuitEvasion-v0", entry_point=parallel_env)
         pettingzoo.register("aec", "twocars/PursuitEvasion-v0", entry_point=env)
+    vector = {"Pursuer": "twocars.vector:PursuerVectorEnv"}  # batched arenas
     for name, cls in (("Pursuer", "PursuerEnv"), ("Evader", "EvaderEnv")):
         env_id = f"twocars/{name}-v0"
         if env_id not in gymnasium.registry:
-            gymnasium.register(env_id, entry_point=f"twocars.single_agent:{cls}")
+            gymnasium.register(
+                env_id,
+                entry_point=f"twocars.single_agent:{cls}",
+                vector_entry_point=vector.get(name),
+            )
 
 
 _register()

@@ -1,0 +1,106 @@
+"""Batched arenas: the same game as the single env, as arrays; the vector env."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+import pytest
+
+import twocars
+from benchmarks.evaluate import play_games, play_games_batched
+from twocars.batch import OUTCOMES, BatchGame
+from twocars.policies import pure_pursuit, seek_target
+from twocars.starts import sample_start
+from twocars.vector import PursuerVectorEnv
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2}, {"target": None}])
+def test_batched_arenas_reproduce_the_single_env(kwargs):
+    cfg = twocars.make_config(**kwargs)
+    rng = np.random.default_rng(0)
+    n = 6
+    starts = [sample_start(cfg, rng) for _ in range(n)]
+    actions = rng.uniform(-1, 1, (400, n, len(cfg.agents)))
+    game = BatchGame(cfg, n)
+    game.reset(starts)
+    first = game.observe()
+    batched = [game.step(actions[k]) for k in range(400)]
+    env = twocars.parallel_env(config=cfg)
+    for a in range(n):
+        obs, _ = env.reset(options={"initial_state": starts[a]})
+        for i, name in enumerate(cfg.agents):
+            assert np.allclose(obs[name], first[a, i], rtol=1e-6, atol=1e-4)
+        k = 0
+        while env.agents:
+            step = {
+                name: actions[k, a, i : i + 1].astype(np.float32)
+                for i, name in enumerate(cfg.agents)
+                if name in env.agents
+            }
+            obs, rewards, terms, truncs, infos = env.step(step)
+            b_obs, b_rewards, b_terms, b_truncs, b_outcome = batched[k]
+            for i, name in enumerate(cfg.agents):
+                if name not in obs:
+                    continue
+                assert np.allclose(obs[name], b_obs[a, i], rtol=1e-6, atol=1e-4), (a, k, name)
+                assert rewards[name] == pytest.approx(b_rewards[a, i], abs=1e-7)
+                assert terms[name] == b_terms[a, i] and truncs[name] == b_truncs[a, i]
+                if terms[name] or truncs[name]:
+                    assert infos[name]["outcome"] == OUTCOMES[int(b_outcome[a, i])]
+            k += 1
+
+
+def test_bad_steering_is_named():
+    game = BatchGame(twocars.make_config(), 3)
+    game.reset(rng=np.random.default_rng(0))
+    steering = np.zeros((3, 2))
+    steering[1, 1] = np.nan
+    with pytest.raises(ValueError, match="arena 1, evader_0"):
+        game.step(steering)
+    with pytest.raises(ValueError, match="shape"):
+        game.step(np.zeros(3))
+    with pytest.raises(ValueError, match="realism"):
+        BatchGame(twocars.make_config("experiment"), 2)
+
+
+def test_batched_evaluation_gives_the_same_outcomes():
+    cfg = twocars.make_config()
+    rng = np.random.default_rng(1)
+    starts = [sample_start(cfg, rng) for _ in range(40)]
+    policies = {"pursuer_0": pure_pursuit(cfg), "evader_0": seek_target(cfg)}
+    single, batched = play_games(cfg, policies, starts), play_games_batched(cfg, policies, starts)
+    for s, b in zip(single, batched, strict=True):
+        assert s["outcomes"]["evader_0"]["outcome"] == b["outcomes"]["evader_0"]["outcome"]
+        assert s["steps"] == b["steps"]
+
+
+def test_vector_env_from_make_vec_with_next_step_autoreset():
+    env = gymnasium.make_vec(
+        "twocars/Pursuer-v0", num_envs=8, vectorization_mode="vector_entry_point"
+    )
+    assert isinstance(env, PursuerVectorEnv)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (8, 14) and env.single_observation_space.contains(obs[0])
+    ended = np.zeros(8, dtype=bool)
+    for _ in range(200):
+        obs, reward, term, trunc, info = env.step(np.full((8, 1), -0.3, np.float32))
+        assert np.all(reward[ended] == 0.0) and not np.any(term[ended])  # the reset step
+        ended = term | trunc
+        assert np.all(info["outcome"][ended] > 0)
+    env.close()
+
+
+def test_vector_env_matches_the_single_view():
+    vec = PursuerVectorEnv(num_envs=2)
+    single = gymnasium.make("twocars/Pursuer-v0")
+    o_vec, _ = vec.reset(options={"initial_state": twocars.PAPER_TEST_START})
+    o_one, _ = single.reset(options={"initial_state": twocars.PAPER_TEST_START})
+    assert np.allclose(o_vec[0], o_one, atol=1e-4)
+    for _ in range(60):
+        o_vec, r_vec, t_vec, _, _ = vec.step(np.full((2, 1), 0.2, np.float32))
+        o_one, r_one, t_one, trunc, _ = single.step(np.array([0.2], np.float32))
+        assert np.allclose(o_vec[0], o_one, atol=1e-4) and r_vec[0] == pytest.approx(
+            r_one, abs=1e-7
+        )
+        if t_one or trunc:
+            break
