@@ -194,3 +194,20 @@ def test_a_third_party_agent_plugs_in_by_spec(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.stdout.strip() == "0.0", out.stderr
+
+
+def test_entry_point_group_plugs_agents_in(monkeypatch):
+    import agents.registry as registry
+
+    class FakeEntryPoint:
+        name, value = "straight_line", "baselines.classical:PurePursuit"
+
+    monkeypatch.setattr(
+        registry,
+        "entry_points",
+        lambda group: [FakeEntryPoint()] if group == "twocars.agents" else [],
+    )
+    monkeypatch.delitem(registry._REGISTRY, "straight_line", raising=False)
+    assert "straight_line" in registry.available()
+    assert registry.make_agent("straight_line", CFG).name == "pure_pursuit"
+    registry._REGISTRY.pop("straight_line", None)
