@@ -64,8 +64,12 @@ def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
         scenario = get_scenario(scenario_name)
         cls = agent_class(agent)
         reason = cls.unsupported(scenario.config(), scenario.role)
-        if not reason and scenario.co_learner and getattr(cls, "own_training", False):
-            reason = "trains in its own loop, not beside a learning opponent (no self-play)"
+        co_cls = agent_class(scenario.co_learner) if scenario.co_learner else None
+        own_loop = getattr(cls, "own_training", False)
+        if not reason and co_cls is not None and own_loop != getattr(co_cls, "own_training", False):
+            reason = "self-play pairs agents that train alike (online, or in their own loop)"
+        if not reason and scenario.independent and not cls.learns:
+            reason = "a fixed law: independent learners are the shared one"
         if not reason and scenario.co_learner and getattr(cls, "needs_scripted_opponent", False):
             reason = "plans against the scripted evader's known path"
         if reason:

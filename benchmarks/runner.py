@@ -100,6 +100,37 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     return record
 
 
+SELF_PLAY_ROUNDS = 3
+
+
+def self_play(
+    agent: Any, co_learners: dict[str, Any], scenario: Any, spec: RunSpec, train: list, curve: Any
+) -> Any:
+    """Alternating self-play for agents with their own training loop (PPO against PPO):
+    the budget in 2 x SELF_PLAY_ROUNDS parts; first the agent against the scripted side,
+    then each side in turn against the other's current (frozen) policy."""
+    from agents.training import TrainingReport
+
+    config = scenario.config()
+    co_agent = next(iter(co_learners.values()))
+    if not getattr(co_agent, "own_training", False):
+        raise ValueError("self-play needs both sides to train in their own loop")
+    scripted = scenario.opponents(config)
+    mine = [a for a in config.agents if a.startswith(scenario.role)]
+    part = max(1, spec.budget // (2 * SELF_PLAY_ROUNDS))
+    report = TrainingReport()
+    for r in range(SELF_PLAY_ROUNDS):
+        against_agent = scripted if r == 0 else co_learners
+        for who, against in ((agent, against_agent), (co_agent, dict.fromkeys(mine, agent))):
+            step = who.train(part, against, starts=train[2 * r * part :])
+            report.games += step.games
+            report.env_steps += step.env_steps
+            report.wall_time_s += step.wall_time_s
+            if spec.curve_every and who is co_agent:  # both sides have a policy by now
+                report.curve.append({"games": report.games, **curve(agent)})
+    return report
+
+
 def _execute(spec: RunSpec) -> dict[str, Any]:
     scenario = get_scenario(spec.scenario)
     config = scenario.config()
@@ -120,9 +151,15 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
     evaluation = start_set(spec.scenario, "eval", EVAL_SEED, spec.n_eval, spec.cache)
     drivers = [a for a in config.agents if a.startswith(scenario.role)]
     evaders = [a for a in config.agents if a.startswith("evader")]
+    own: dict[str, Any] = dict.fromkeys(drivers, agent)  # shared parameters by default
+    if scenario.independent:  # one learner per car, learning side by side
+        for k, car in enumerate(drivers[1:], start=1):
+            own[car] = make_agent(spec.agent, config, role=scenario.role)
+            own[car].seed(spec.seed * 100 + k)
+        co_learners = {**co_learners, **{car: own[car] for car in drivers[1:]}}
 
     def policies() -> dict[str, Any]:
-        return {**opponents, **dict.fromkeys(drivers, agent)}
+        return {**opponents, **own}
 
     def curve_point(_: Any) -> dict[str, float]:
         games = play_games(config, policies(), evaluation[: spec.curve_games])
@@ -134,17 +171,18 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
         t0 = time.perf_counter()
         train = start_set(spec.scenario, "train", 1000 + spec.seed, spec.budget, spec.cache)
         starts_time = time.perf_counter() - t0
-        if getattr(agent, "own_training", False):  # e.g. PPO: SB3's loop, no learning curve
-            if co_learners:
-                raise ValueError(
-                    f"{spec.agent} trains in its own loop, not beside a learning opponent"
-                )
+        if getattr(agent, "own_training", False) and co_learners:  # alternating self-play
+            report = self_play(agent, co_learners, scenario, spec, train, curve_point)
+        elif getattr(agent, "own_training", False):  # e.g. PPO: SB3's loop
             report = agent.train(spec.budget, opponents, starts=train)  # type: ignore[attr-defined]
             if spec.curve_every:
                 report.curve.append({"games": spec.budget, **curve_point(agent)})
         elif agent.learns:  # the agent learns, with any co-learner at the same time
+            for other_agent in {id(a): a for a in co_learners.values()}.values():
+                other_agent.set_budget(spec.budget)
             report = train_online(
-                agent, config, spec.budget, spec.seed, opponents, learners=drivers, starts=train,
+                agent, config, spec.budget, spec.seed, opponents,
+                learners=drivers[:1] if scenario.independent else drivers, starts=train,
                 evaluate_every=spec.curve_every, evaluate=curve_point if spec.curve_every else None,
                 co_learners=co_learners,
             )  # fmt: skip

@@ -28,6 +28,8 @@ class Scenario:
     """An agent that drives the other side and learns at the same time (None: scripted)."""
     robustness: bool = False
     """Also evaluate under each disturbance of ``benchmarks.runner.DISTURBANCES``."""
+    independent: bool = False
+    """Each car of the agent's side gets a learner of its own (default: shared parameters)."""
 
     def config(self) -> GameConfig:
         return make_config(self.preset, **self.overrides)
@@ -62,6 +64,12 @@ SCENARIOS: dict[str, Scenario] = {
             co_learner="facl",
         ),
         Scenario(
+            "ppo_self_play",
+            "PPO against a PPO evader, alternating: each side trains against the other's policy",
+            capturable_only=True,
+            co_learner="ppo",
+        ),
+        Scenario(
             "classic_1v1",
             "the classic game of two cars (no target): the evader flees as long as it can",
             preset="classic",
@@ -70,6 +78,12 @@ SCENARIOS: dict[str, Scenario] = {
             "pursuit_2v1",
             "two pursuers (shared parameters) against one target-seeking evader",
             overrides={"n_pursuers": 2},
+        ),
+        Scenario(
+            "pursuit_2v1_independent",
+            "two pursuers learning independently (a learner each) against one evader",
+            overrides={"n_pursuers": 2},
+            independent=True,
         ),
         Scenario(
             "pursuit_3v2",

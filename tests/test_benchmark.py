@@ -97,3 +97,16 @@ def test_perf_benchmark_measures_both_envs(tmp_path):
     assert json.loads((tmp_path / "perf.json").read_text())["repeats"] == 2
     if "mpe2_simple_tag" in result["median_steps_per_s"]:
         assert result["ratio_vs_mpe2"] > 0
+
+
+def test_independent_learners_and_ppo_self_play(tmp_path):
+    independent = execute(RunSpec("facl", "pursuit_2v1_independent", 0, 12, 6, cache=str(tmp_path)))
+    shared = execute(RunSpec("facl", "pursuit_2v1", 0, 12, 6, cache=str(tmp_path)))
+    assert independent["status"] == shared["status"] == "ok"
+    assert independent["training"]["env_steps"] > 0
+    selfplay = execute(
+        RunSpec("ppo", "ppo_self_play", 0, 12, 6, curve_every=1, cache=str(tmp_path))
+    )
+    assert selfplay["status"] == "ok", selfplay.get("error")
+    assert len(selfplay["training"]["curve"]) == 3  # after each round's evader half
+    assert 0.0 <= selfplay["metrics"]["escape_rate"] <= 1.0
