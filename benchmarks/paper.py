@@ -28,6 +28,7 @@ from benchmarks.evaluate import (
     time_ratios,
     trajectory,
 )
+from benchmarks.report import save_figure
 from twocars.config import GameConfig
 from twocars.io import write_bytes_atomic, write_json_atomic
 from twocars.policies import seek_target
@@ -146,7 +147,7 @@ def draw_figures(
             ax.set_zlabel("delta")
             ax.set_title(f"{name}: {title}")
         fig.tight_layout()
-        names.append(_save(fig, out / f"surface_{name}.png"))
+        names.append(save_figure(fig, out / f"surface_{name}.png", dpi=110))
         plt.close(fig)
     evader = seek_target(cfg)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), sharey=True)
@@ -172,18 +173,9 @@ def draw_figures(
         ax.set_title(f"{name} from the paper's test start")
         ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
-    names.append(_save(fig, out / "trajectories.png"))
+    names.append(save_figure(fig, out / "trajectories.png", dpi=110))
     plt.close(fig)
     return names
-
-
-def _save(fig: Any, path: Path) -> str:
-    import io
-
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110)
-    write_bytes_atomic(path, buffer.getvalue())
-    return path.name
 
 
 def _table(rows: list[list[float]]) -> list[str]:

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.scenarios import get_scenario
 from benchmarks.stats import aggregate
 from twocars.io import write_bytes_atomic
 
@@ -170,7 +171,7 @@ def plot(out: Path, records: list[dict[str, Any]], rows: list[dict[str, Any]]) -
             ax.set_ylim(-0.02, 1.02)
             ax.legend(fontsize=7)
         fig.tight_layout()
-        names.append(_save(fig, out / "learning_curves.png"))
+        names.append(save_figure(fig, out / "learning_curves.png"))
         plt.close(fig)
     # capture rate and time ratio with intervals
     for metric, label, name in (
@@ -204,7 +205,7 @@ def plot(out: Path, records: list[dict[str, Any]], rows: list[dict[str, Any]]) -
                 ax.set_ylim(min(0.98, *means) - 0.01, max(means) + 0.02)
         if drawn:
             fig.tight_layout()
-            names.append(_save(fig, out / name))
+            names.append(save_figure(fig, out / name))
         plt.close(fig)
     # trajectories from the paper's test start
     tests = [
@@ -224,19 +225,22 @@ def plot(out: Path, records: list[dict[str, Any]], rows: list[dict[str, Any]]) -
                 p[:, 1],
                 label=f"{r['spec']['agent']}: {r['test_start']['outcome']} {r['test_start']['time']:.2f} s",
             )
-        ax.plot(200, 113, "go", markersize=10, label="target")
-        ax.plot([11, 223, 223, 11, 11], [25, 25, 202, 202, 25], color="0.4")
+        cfg = get_scenario("paper_1v1").config()
+        x0, y0, x1, y1 = cfg.arena
+        ax.plot(*cfg.target, "go", markersize=10, label="target")
+        ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="0.4")
         ax.set_aspect("equal")
         ax.set_title("from the paper's test start")
         ax.legend(fontsize=7, loc="lower right")
         fig.tight_layout()
-        names.append(_save(fig, out / "trajectories.png"))
+        names.append(save_figure(fig, out / "trajectories.png"))
         plt.close(fig)
     return names
 
 
-def _save(fig: Any, path: Path) -> str:
+def save_figure(fig: Any, path: Path, dpi: int = 100) -> str:
+    """Write a matplotlib figure as a PNG, atomically; returns the file's name."""
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=100)
+    fig.savefig(buffer, format="png", dpi=dpi)
     write_bytes_atomic(path, buffer.getvalue())
     return path.name
