@@ -23,14 +23,15 @@ def evaluation_starts(
 
 
 def play_games(
-    config: GameConfig, policies: Mapping[str, Policy], starts: Sequence[Start]
+    config: GameConfig, policies: Mapping[str, Policy], starts: Sequence[Start], seed: int = 0
 ) -> list[dict[str, Any]]:
-    """Play one game from each start; returns per game the outcome of every evader and
-    the game's length in steps."""
+    """Play one game from each start; returns per game the outcome of every car and the
+    game's length in steps. Game k is reset with ``seed + k`` (the experiment preset's
+    noise, jitter and packet loss are then reproducible)."""
     env = twocars.parallel_env(config=config)
     games = []
-    for start in starts:
-        obs, _ = env.reset(options={"initial_state": start})
+    for k, start in enumerate(starts):
+        obs, _ = env.reset(seed=seed + k, options={"initial_state": start})
         outcomes: dict[str, dict[str, Any]] = {}
         while env.agents:
             actions = {a: np.array([policies[a](obs[a])], np.float32) for a in env.agents}

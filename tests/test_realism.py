@@ -96,3 +96,15 @@ def test_eps_dot_filter_is_a_running_average():
         assert filtered[k][0]["pursuer_0"][EPS_DOT] == pytest.approx(
             np.mean(rates[k - 2 : k + 1]), abs=1e-6
         )
+
+
+def test_evaluation_under_the_experiment_is_reproducible():
+    from benchmarks.evaluate import play_games
+    from twocars.policies import pure_pursuit, seek_target
+    from twocars.starts import sample_start
+
+    cfg = twocars.make_config("experiment")
+    rng = np.random.default_rng(3)
+    starts = [sample_start(cfg, rng) for _ in range(8)]
+    policies = {"pursuer_0": pure_pursuit(cfg), "evader_0": seek_target(cfg)}
+    assert repr(play_games(cfg, policies, starts)) == repr(play_games(cfg, policies, starts))
