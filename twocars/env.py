@@ -66,6 +66,7 @@ class PursuitEvasionEnv(ParallelEnv):
     | 10 | x | px | [1, 233] | own x |
     | 11 | y | px | [15, 212] | own y |
     | 12 | heading | rad | [-pi, pi] | own heading, counter-clockwise from the x-axis |
+    | 13 | los_rate | rad/s | [-6.44, 6.44] | rate of the opponent's bearing (world frame, clipped) |
 
     ## Rewards
     Pursuer, each step: the paper's reinforcement r = min[mu_closing(D_dot), mu_near(D)] of
@@ -97,8 +98,10 @@ class PursuitEvasionEnv(ParallelEnv):
     ## Arguments
     ``PursuitEvasionEnv(config=None, *, preset="paper", render_mode=None, max_cycles=None,
     start_filter=None, **overrides)``: any ``GameConfig`` field as an override
-    (``n_pursuers=2``, ``target=None``, ...). ``render_mode``: ``"human"`` or ``"rgb_array"``
-    (pygame-ce, ``pip install twocars[render]``).
+    (``n_pursuers=2``, ``target=None``, ...). ``preset="experiment"`` adds the robots'
+    camera noise, jittered steps, lost packets, actuator lag and eps_dot filter (each also a
+    field of its own, drawn from the generator of ``reset(seed=...)``). ``render_mode``:
+    ``"human"`` or ``"rgb_array"`` (pygame-ce, ``pip install twocars[render]``).
 
     ## Version History
     - v0: initial release.
