@@ -97,6 +97,7 @@ class Arena:
             self.shapes.append(shape)
             self._shape_car[shape] = i
         self._handles = [body._body for body in self.bodies]  # Chipmunk's cpBody pointers
+        self._space_handle = space._space
         static = space.static_body
         if cfg.target is not None:
             space.add(_sensor(pymunk.Circle(static, cfg.target_radius, cfg.target), TARGET))
@@ -166,7 +167,10 @@ class Arena:
                 _set_velocity(bodies[i], velocity)
                 _set_angular_velocity(bodies[i], w)
             turn[i] = w
-        self.space.step(dt)  # type: ignore[union-attr]
+        if fast:  # Chipmunk's step itself: no body is added or removed while it runs
+            _chipmunk.cpSpaceStep(self._space_handle, dt)
+        else:
+            self.space.step(dt)  # type: ignore[union-attr]
         self.steps += 1
         self.time += dt
         x, y = self.x, self.y
@@ -218,7 +222,7 @@ class Arena:
     # ---- pickling: the space holds callbacks, so rebuild it from the state ----------------
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        for key in ("space", "bodies", "shapes", "_shape_car", "_handles"):
+        for key in ("space", "bodies", "shapes", "_shape_car", "_handles", "_space_handle"):
             state.pop(key, None)
         state["_pending"] = []
         return state
