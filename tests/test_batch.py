@@ -104,3 +104,24 @@ def test_vector_env_matches_the_single_view():
         )
         if t_one or trunc:
             break
+
+
+def test_sb3_vecenv_adapter_trains_ppo():
+    from stable_baselines3 import PPO
+
+    from twocars.sb3 import BatchedPursuerVecEnv
+
+    env = BatchedPursuerVecEnv(16, seed=0)
+    obs = env.reset()
+    assert obs.shape == (16, 14)
+    ended = 0
+    for _ in range(120):
+        obs, rewards, dones, infos = env.step(np.full((16, 1), 0.1, np.float32))
+        for done, info in zip(dones, infos, strict=True):
+            if done:
+                ended += 1
+                assert info["terminal_observation"].shape == (14,) and info["outcome"]
+    assert ended > 0
+    model = PPO("MlpPolicy", env, n_steps=32, batch_size=128, seed=0, device="cpu")
+    model.learn(total_timesteps=1024)
+    assert model.num_timesteps >= 1024
