@@ -163,6 +163,8 @@ class PolicyAgent(Agent):
     def __init__(self, config: GameConfig, role: str = "pursuer") -> None:
         super().__init__(config, role)
         self.policy = self.make_policy(config)
+        if hasattr(self.policy, "batch"):  # the law's array version (batched arenas use it)
+            self.batch = self.policy.batch
 
     def make_policy(self, config: GameConfig) -> Any:
         raise NotImplementedError

@@ -49,6 +49,18 @@ class ProportionalNavigation(PolicyAgent):
     def make_policy(self, config: GameConfig) -> Any:
         return self._steer
 
+    def batch(self, obs: np.ndarray) -> np.ndarray:
+        """The law for many observations at once (rows): the same formula on arrays."""
+        cfg = self.config
+        xr, yr, psi = (obs[:, k].astype(np.float64) for k in (_XR, _YR, _PSI))
+        vo = cfg.evader_speed if self.role == "pursuer" else cfg.pursuer_speed
+        vs = cfg.pursuer_speed if self.role == "pursuer" else cfg.evader_speed
+        dvx, dvy = vo * np.sin(psi), vo * np.cos(psi) - vs
+        los_rate = -(xr * dvy - yr * dvx) / np.maximum(xr * xr + yr * yr, 1e-9)
+        rate = cfg.pursuer_turn_rate if self.role == "pursuer" else cfg.evader_turn_rate
+        command = self.gain * los_rate - self.pursuit * obs[:, _EPS].astype(np.float64)
+        return np.clip(command / rate, -1.0, 1.0)
+
     def _steer(self, obs: np.ndarray) -> float:
         cfg = self.config
         xr, yr, psi = float(obs[_XR]), float(obs[_YR]), float(obs[_PSI])

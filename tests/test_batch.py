@@ -125,3 +125,18 @@ def test_sb3_vecenv_adapter_trains_ppo():
     model = PPO("MlpPolicy", env, n_steps=32, batch_size=128, seed=0, device="cpu")
     model.learn(total_timesteps=1024)
     assert model.num_timesteps >= 1024
+
+
+def test_array_versions_of_the_scripted_laws_match():
+    from twocars.policies import flee, pure_pursuit, seek_target
+
+    rng = np.random.default_rng(0)
+    obs = np.zeros((3000, 14), np.float32)
+    obs[:, 10], obs[:, 11] = rng.uniform(11, 223, 3000), rng.uniform(25, 202, 3000)
+    obs[:, 12], obs[:, 0] = rng.uniform(-3.14, 3.14, 3000), rng.uniform(-3.1, 3.1, 3000)
+    for law in (
+        seek_target(twocars.make_config()),
+        pure_pursuit(twocars.make_config()),
+        flee(twocars.make_config("classic")),
+    ):
+        assert np.allclose([law(o) for o in obs], law.batch(obs), atol=1e-9)

@@ -326,10 +326,14 @@ def _sensor(shape: pymunk.Shape, kind: int) -> pymunk.Shape:
 
 def steer_many(policies: Any, obs: np.ndarray, alive: np.ndarray | None = None) -> np.ndarray:
     """Steering of every car (of the ``alive`` mask) from per-car policies (a list, one per
-    car), applied row by row; 0 for the others."""
+    car): a policy's ``batch(rows)`` when it has one, else row by row; 0 for the others."""
     out = np.zeros(obs.shape[:2])
     for i, policy in enumerate(policies):
-        rows = range(obs.shape[0]) if alive is None else np.flatnonzero(alive[:, i])
+        rows = np.arange(obs.shape[0]) if alive is None else np.flatnonzero(alive[:, i])
+        if hasattr(policy, "batch"):  # a law with an array version (twocars.policies)
+            if len(rows):
+                out[rows, i] = policy.batch(obs[rows, i])
+            continue
         for a in rows:
             out[a, i] = policy(obs[a, i])
     return out

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 TAU = 2.0 * math.pi
 
 
@@ -102,3 +104,50 @@ def best_cs_inside(
             return length, sigma, alpha, True
     length, sigma, alpha = options[0]
     return length, sigma, alpha, False
+
+
+def best_cs_inside_batch(
+    x: np.ndarray,
+    y: np.ndarray,
+    theta: np.ndarray,
+    radius: float,
+    tx: float,
+    ty: float,
+    rect: tuple[float, float, float, float],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``best_cs_inside`` for arrays of poses: (length, sigma, alpha, inside) arrays."""
+    x0, y0, x1, y1 = rect
+    options = []
+    for sigma in (1.0, -1.0):
+        cx = x - sigma * radius * np.sin(theta)
+        cy = y + sigma * radius * np.cos(theta)
+        dc = np.hypot(tx - cx, ty - cy)
+        feasible = dc >= radius
+        with np.errstate(invalid="ignore", divide="ignore"):
+            gamma = np.arccos(np.clip(radius / dc, -1.0, 1.0))
+        final = np.arctan2(ty - cy, tx - cx) - sigma * (gamma - math.pi / 2)
+        alpha = np.mod(sigma * (final - theta), TAU)
+        alpha = np.where(alpha > TAU - 1e-9, 0.0, alpha)
+        length = np.where(
+            feasible, radius * alpha + np.sqrt(np.maximum(dc * dc - radius**2, 0.0)), np.inf
+        )
+        start = np.arctan2(y - cy, x - cx)  # arc_inside, for arrays
+        end = start + sigma * alpha
+        ex, ey = cx + radius * np.cos(end), cy + radius * np.sin(end)
+        inside = feasible & (x0 <= ex) & (ex <= x1) & (y0 <= ey) & (ey <= y1)
+        lo = start if sigma > 0 else end
+        for k in range(4):  # the circle's extreme points the arc sweeps
+            d = k * math.pi / 2
+            swept = np.mod(d - lo, TAU) <= alpha
+            px = cx + radius * round(math.cos(d))
+            py = cy + radius * round(math.sin(d))
+            inside &= ~swept | ((x0 <= px) & (px <= x1) & (y0 <= py) & (py <= y1))
+        options.append((length, alpha, inside))
+    (la, aa, ia), (lb, ab, ib) = options
+    take_b = np.where(ia == ib, lb < la, ib)  # an arc inside first, then the shorter
+    return (
+        np.where(take_b, lb, la),
+        np.where(take_b, -1.0, 1.0),
+        np.where(take_b, ab, aa),
+        np.where(take_b, ib, ia),
+    )

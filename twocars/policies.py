@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from twocars.config import GameConfig
-from twocars.dubins import best_cs_inside
+from twocars.dubins import best_cs_inside, best_cs_inside_batch
 from twocars.observation import index, wrap
 
 Policy = Callable[[np.ndarray], float]
@@ -46,6 +46,13 @@ class SteerToward:
             error = wrap(error - self.offset)
         return turn_toward(error, self.turn_rate, self.dt)
 
+    def batch(self, obs: np.ndarray) -> np.ndarray:
+        """The steering for many observations at once (rows)."""
+        error = obs[:, self._i].astype(np.float64)  # type: ignore[attr-defined]
+        if self.offset:
+            error = wrap(error - self.offset)
+        return np.clip(-error / (self.turn_rate * self.dt), -1.0, 1.0)
+
 
 @dataclass(frozen=True)
 class SeekPoint:
@@ -66,6 +73,14 @@ class SeekPoint:
         if alpha < 1e-6:  # on the tangent up to rounding: straight on
             return 0.0
         return float(sigma) if alpha >= step else sigma * alpha / step
+
+    def batch(self, obs: np.ndarray) -> np.ndarray:
+        """The steering for many observations at once (rows)."""
+        x, y, th = (obs[:, k].astype(np.float64) for k in (_X, _Y, _HEADING))
+        radius = self.speed / self.turn_rate
+        _, sigma, alpha, _ = best_cs_inside_batch(x, y, th, radius, *self.point, self.arena)
+        step = self.turn_rate * self.dt
+        return np.where(alpha < 1e-6, 0.0, sigma * np.minimum(alpha / step, 1.0))
 
 
 def seek_target(config: GameConfig) -> Policy:
