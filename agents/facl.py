@@ -32,8 +32,8 @@ from agents.base import Agent
 from agents.fuzzy import FuzzySystem, Partition
 from agents.registry import register
 from twocars.config import GameConfig
-from twocars.observation import index
-from twocars.rewards import closing_speed, reinforcement, reinforcement_far
+from twocars.observation import PAPER_INPUTS, index
+from twocars.rewards import ObservedReinforcement
 
 TABLE_3 = np.array(
     [
@@ -57,7 +57,6 @@ TABLE_4 = np.array(
 )
 """The paper's consequents after learning (for comparison only)."""
 
-_D = int(index("distance")[0])
 INITIAL_TABLES = ("table3", "table3_reversed", "zeros", "seek")
 
 
@@ -65,7 +64,7 @@ INITIAL_TABLES = ("table3", "table3_reversed", "zeros", "seek")
 class FACLParams:
     """Hyper-parameters of the fuzzy actor-critic (paper values by default)."""
 
-    inputs: tuple[str, ...] = ("eps", "eps_dot")
+    inputs: tuple[str, ...] = PAPER_INPUTS
     """Observation entries fed to actor and critic (Section 7: the angle and its rate)."""
     spans: tuple[tuple[float, float], ...] = ((-2.0, 2.0), (-1.5, 1.5))
     """Span of the set peaks per input (Fig. 18); the outer sets saturate beyond."""
@@ -167,7 +166,7 @@ class FACL(Agent):
         self.games_played = 0
         self.actor_learning = p.critic_games == 0
         cfg = config
-        self._c, self._far = closing_speed(cfg), reinforcement_far(cfg)
+        self._eq45 = ObservedReinforcement(cfg)  # Eqs 42-45 from observations
 
     # ---- fuzzy inference on the firing rules -----------------------------------------------
     def _rules(self, obs: np.ndarray) -> tuple[list[int], list[float]]:
@@ -237,13 +236,7 @@ class FACL(Agent):
         zeta, chi = self.zeta, self.chi
         v = sum(f * zeta[r] for r, f in zip(rules, phi, strict=True))
         v_next = 0.0 if terminated else self.value(next_obs)
-        if p.reward == "eq45":  # Eqs 42-45 from the observed distances
-            d0, d1 = float(obs[_D]), float(next_obs[_D])
-            r = reinforcement(
-                d1, (d1 - d0) / self.config.dt, self._c, self.config.capture_radius, self._far
-            )
-        else:
-            r = reward
+        r = self._eq45(obs, next_obs) if p.reward == "eq45" else reward  # Eqs 42-45
         delta = r + p.gamma * v_next - v  # Eq. 14
         for j, f in zip(rules, phi, strict=True):
             zeta[j] += p.alpha * delta * f  # Eqs 15-16

@@ -25,9 +25,7 @@ from agents.base import Agent
 from agents.registry import register
 from twocars.config import GameConfig
 from twocars.observation import index
-from twocars.rewards import closing_speed, reinforcement, reinforcement_far
-
-_D = int(index("distance")[0])
+from twocars.rewards import ObservedReinforcement
 
 
 @dataclass(frozen=True)
@@ -111,7 +109,7 @@ class QLearning(Agent):
         self._uniform: list[float] = []
         self._last: tuple[int, int] | None = None
         self.games_played = 0
-        self._c, self._far = closing_speed(config), reinforcement_far(config)
+        self._eq45 = ObservedReinforcement(config)  # Eqs 42-45 from observations
 
     # ---- the table ----------------------------------------------------------------------
     def state(self, obs: np.ndarray) -> int:
@@ -164,13 +162,7 @@ class QLearning(Agent):
             a = self._last[1]
         else:  # the action index nearest the steering applied
             a = int(np.argmin(np.abs(self.levels - action)))
-        if p.reward == "eq45":
-            d0, d1 = float(obs[_D]), float(next_obs[_D])
-            r = reinforcement(
-                d1, (d1 - d0) / self.config.dt, self._c, self.config.capture_radius, self._far
-            )
-        else:
-            r = reward
+        r = self._eq45(obs, next_obs) if p.reward == "eq45" else reward
         target = r if terminated else r + p.gamma * max(self.q[self.state(next_obs)])
         row = self.q[s]
         row[a] += p.alpha * (target - row[a])

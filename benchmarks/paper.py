@@ -18,6 +18,7 @@ from tqdm.auto import tqdm
 
 import twocars
 from agents.facl import FACL, TABLE_3, TABLE_4
+from agents.fuzzy import LABELS
 from agents.registry import make_agent
 from agents.training import train_online
 from baselines.optimal import capturable, solve_start
@@ -179,7 +180,7 @@ def draw_figures(
 
 
 def _table(rows: list[list[float]]) -> list[str]:
-    labels = ("NB", "NS", "ZE", "PS", "PB")
+    labels = LABELS
     lines = ["| | NB | NS | ZE | PS | PB |", "|---|---|---|---|---|---|"]
     lines += [
         f"| {labels[i]} | " + " | ".join(f"{v:.4f}" for v in row) + " |"

@@ -36,21 +36,6 @@ def cs_path(
     return alpha, math.sqrt(max(dc * dc - radius * radius, 0.0))
 
 
-def shortest_cs(
-    x: float, y: float, theta: float, radius: float, tx: float, ty: float
-) -> tuple[float, int, float]:
-    """(length, sigma, alpha) of the shorter CS path to (tx, ty)."""
-    best: tuple[float, int, float] | None = None
-    for sigma in (1, -1):
-        path = cs_path(x, y, theta, radius, tx, ty, sigma)
-        if path is not None:
-            length = radius * path[0] + path[1]
-            if best is None or length < best[0]:
-                best = (length, sigma, path[0])
-    assert best is not None, "a point is outside at least one turning circle"
-    return best
-
-
 def arc_inside(
     x: float,
     y: float,

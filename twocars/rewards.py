@@ -25,6 +25,9 @@ from __future__ import annotations
 from typing import Any
 
 from twocars.config import GameConfig
+from twocars.observation import index
+
+_D = int(index("distance")[0])
 
 
 def closing_speed(config: GameConfig) -> float:
@@ -60,3 +63,16 @@ def evader_progress(d_pursuer_change: Any, d_target_change: Any | None, config: 
     if d_target_change is None:
         return away
     return 0.5 * away - 0.5 * d_target_change / (config.evader_speed * config.dt)
+
+
+class ObservedReinforcement:
+    """Eq. 45 computed by a learner from two successive observations (the distance D and
+    D_dot = DeltaD / dt, Eqs 42-44): the reinforcement block of Algorithm 1."""
+
+    def __init__(self, config: GameConfig) -> None:
+        self.c, self.far = closing_speed(config), reinforcement_far(config)
+        self.near, self.dt = config.capture_radius, config.dt
+
+    def __call__(self, obs: Any, next_obs: Any) -> float:
+        d0, d1 = float(obs[_D]), float(next_obs[_D])
+        return reinforcement(d1, (d1 - d0) / self.dt, self.c, self.near, self.far)
