@@ -78,23 +78,24 @@ def measure(steps: int, repeats: int) -> dict[str, Any]:
 
 def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> float:
     """Env-steps per second of ``n`` batched arenas (``twocars.batch``) stepped with random
-    actions, observations and rewards included, finished arenas restarted from a pool of
-    starts drawn beforehand."""
+    actions, observations and rewards included, finished arenas restarted (in the timing)
+    from a pool of starts drawn beforehand."""
     from twocars.batch import BatchGame
     from twocars.starts import sample_start
 
     cfg = twocars.make_config()
     rng = np.random.default_rng(seed)
-    pool = [sample_start(cfg, rng) for _ in range(256)]
+    pool = np.array(
+        [[s[a] for a in cfg.agents] for s in (sample_start(cfg, rng) for _ in range(256))]
+    )  # (256, cars, 3)
     game = BatchGame(cfg, n)
-    game.reset([pool[k % 256] for k in range(n)])
+    game.reset_poses(pool[np.arange(n) % 256], np.arange(n))
     actions = rng.uniform(-1.0, 1.0, (8, n, game.n_cars))
     start = time.perf_counter()
     for k in range(steps):
         game.step(actions[k % 8])
-        done = ~game.alive.any(axis=1)
-        if done.any():
-            game.reset([pool[(k + j) % 256] for j in range(int(done.sum()))], mask=done)
+        done = np.flatnonzero(game.over())
+        game.reset_poses(pool[(k + np.arange(len(done))) % 256], done)
     return n * steps / (time.perf_counter() - start)
 
 
@@ -105,13 +106,17 @@ def vmas_steps_per_second(n: int, steps: int) -> float | None:
         import vmas
     except ImportError:
         return None
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # one core, as the batched arenas
     env = vmas.make_env("simple_tag", num_envs=n, device="cpu", continuous_actions=True,
                         num_good_agents=1, num_adversaries=1, num_landmarks=0)  # fmt: skip
     env.reset()
     start = time.perf_counter()
     for _ in range(steps):
         env.step([torch.rand(n, 2) * 2 - 1 for _ in env.agents])
-    return n * steps / (time.perf_counter() - start)
+    rate = n * steps / (time.perf_counter() - start)
+    torch.set_num_threads(threads)
+    return rate
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -133,7 +138,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     else:
         print("mpe2 not installed (pip install 'twocars[peers]'): no ratio")
     if args.batch:
-        batch_steps = max(20, args.steps // args.batch)
+        batch_steps = max(200, args.steps // args.batch)
         runs = [
             batched_steps_per_second(args.batch, batch_steps, seed=r) for r in range(args.repeats)
         ]

@@ -50,6 +50,25 @@ def test_batched_arenas_reproduce_the_single_env(kwargs):
             k += 1
 
 
+@pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2, "n_evaders": 2}])
+def test_mirrored_poses_equal_pymunks_bodies_bit_for_bit(kwargs):
+    cfg = twocars.make_config(**kwargs)
+    rng = np.random.default_rng(3)
+    game = BatchGame(cfg, 50)
+    game.reset(rng=rng)
+    resets = 0
+    for _ in range(300):
+        game.step(rng.uniform(-1, 1, game.x.shape))
+        done = game.over()
+        resets += int(done.sum())
+        game.reset(mask=done, rng=rng)
+        pose = game.poses()
+        assert np.array_equal(pose[..., 0], game._px) and np.array_equal(pose[..., 1], game._py)
+        assert np.array_equal(pose[..., 2], game.heading)
+        assert np.allclose(pose[..., 0] - game.offset[:, :1], game.x, rtol=0, atol=1e-9)
+    assert resets > 50  # restarted arenas were placed where the arrays say
+
+
 def test_bad_steering_is_named():
     game = BatchGame(twocars.make_config(), 3)
     game.reset(rng=np.random.default_rng(0))
@@ -72,6 +91,8 @@ def test_batched_evaluation_gives_the_same_outcomes():
     for s, b in zip(single, batched, strict=True):
         assert s["outcomes"]["evader_0"]["outcome"] == b["outcomes"]["evader_0"]["outcome"]
         assert s["steps"] == b["steps"]
+    seen = {s["outcomes"]["evader_0"]["outcome"] for s in single}
+    assert {"captured", "reached_target"} <= seen  # both contact kinds were exercised
 
 
 def test_vector_env_from_make_vec_with_next_step_autoreset():

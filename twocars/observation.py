@@ -6,8 +6,8 @@ evader: its nearest pursuer) and to the target. Pick entries by name, never by i
     idx = twocars.observation.index("eps", "eps_dot")   # the paper's controller inputs
     x = obs[idx]
 
-The kernel ``relative`` is written once for Python floats (``math``) and numpy arrays
-(``numpy``): pass the module as ``xp``.
+The kernel ``relative`` is written once for Python floats and numpy arrays: pass
+``observation.SCALAR`` (the default) or ``observation.ARRAY`` as ``xp``.
 """
 
 from __future__ import annotations
@@ -105,9 +105,26 @@ def _maximum(a: float, b: float) -> float:
     return a if a > b else b
 
 
-_SCALAR = SimpleNamespace(
-    atan2=math.atan2, hypot=math.hypot, cos=math.cos, sin=math.sin, maximum=_maximum, clip=_clip
-)
+def wrap_array(angle: np.ndarray) -> np.ndarray:
+    """``wrap`` for arrays: 10x cheaper than numpy's floor modulo, equal to it within an ulp
+    of pi (and in [-pi, pi]: an angle of exactly +-pi may come out as either)."""
+    return angle - TAU * np.rint(angle * (1.0 / TAU))
+
+
+def _norm(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    return np.sqrt(dx * dx + dy * dy)  # 3x cheaper than np.hypot; no overflow at these sizes
+
+
+SCALAR = SimpleNamespace(
+    atan2=math.atan2, hypot=math.hypot, cos=math.cos, sin=math.sin, maximum=_maximum, clip=_clip,
+    wrap=wrap,
+)  # fmt: skip
+"""The kernel's operations on Python floats (``math``)."""
+ARRAY = SimpleNamespace(
+    atan2=np.arctan2, hypot=_norm, cos=np.cos, sin=np.sin, maximum=np.maximum, clip=np.clip,
+    wrap=wrap_array,
+)  # fmt: skip
+"""The kernel's operations on numpy arrays."""
 
 
 def relative(
@@ -123,21 +140,21 @@ def relative(
     target: tuple[float, float] | None,
     rate_max: float,
     min_distance: float,
-    xp: Any = None,
+    xp: Any = SCALAR,
+    trig: tuple[Any, Any, Any, Any] | None = None,
 ) -> tuple[Any, ...]:
     """The observation of a car (s) relative to an opponent (o) and the target.
 
     ``s*``/``o*``: position x, y (px), heading th (rad), speed v (px/s); ``sw``: own current
-    turn rate (rad/s). Floats with ``xp=None`` (math), or arrays with ``xp=numpy``.
-    Returns the entries of ``NAMES`` in order.
+    turn rate (rad/s). Floats with ``xp=SCALAR``, or arrays with ``xp=ARRAY``. ``trig``: (cos sth, sin sth, cos oth, sin oth) when the
+    caller has them. Returns the entries of ``NAMES`` in order.
     """
-    xp = _SCALAR if xp is None else xp
     dx = ox - sx
     dy = oy - sy
-    c = xp.cos(sth)
-    s = xp.sin(sth)
-    oc = xp.cos(oth)
-    os_ = xp.sin(oth)
+    if trig is None:
+        c, s, oc, os_ = xp.cos(sth), xp.sin(sth), xp.cos(oth), xp.sin(oth)
+    else:
+        c, s, oc, os_ = trig
     x_rel = c * dy - s * dx  # Eqs 21-23's frame: y' along the heading, x' to its left
     y_rel = c * dx + s * dy
     d = xp.hypot(dx, dy)  # Eq. 42
@@ -146,20 +163,20 @@ def relative(
     dvy = ov * os_ - sv * s
     d_rate = (dx * dvx + dy * dvy) / d_safe  # Eq. 44 in continuous time
     los_rate = (dx * dvy - dy * dvx) / (d_safe * d_safe)
-    pi, tau = math.pi, TAU  # wrap() inlined: this kernel is on the env's hot path
-    eps = (sth - xp.atan2(dy, dx) + pi) % tau - pi
+    wrap = xp.wrap
+    eps = wrap(sth - xp.atan2(dy, dx))
     los_rate = xp.clip(los_rate, -rate_max, rate_max)
     eps_dot = xp.clip(sw - los_rate, -rate_max, rate_max)
-    psi = (oth - sth + pi) % tau - pi
+    psi = wrap(oth - sth)
     if target is None:
         zero = 0.0 * d
         t_angle, t_dist, o_t_dist = zero, zero, zero
     else:
         tx, ty = target
-        t_angle = (sth - xp.atan2(ty - sy, tx - sx) + pi) % tau - pi
+        t_angle = wrap(sth - xp.atan2(ty - sy, tx - sx))
         t_dist = xp.hypot(tx - sx, ty - sy)
         o_t_dist = xp.hypot(tx - ox, ty - oy)
-    heading = (sth + pi) % tau - pi
+    heading = wrap(sth)
     return (
         eps, eps_dot, x_rel, y_rel, psi, d, d_rate, t_angle, t_dist, o_t_dist, sx, sy, heading,
         los_rate,
