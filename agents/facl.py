@@ -178,6 +178,26 @@ class FACL(Agent):
             strengths = [s * (1.0 - w) for s in strengths] + [s * w for s in strengths]
         return rules, strengths  # product t-norm; Ruspini sets: already normalised
 
+    def rules_batch(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``_rules`` for each row of ``obs`` (k, SIZE): rule indices and strengths phi,
+        both (k, 2 ** inputs), in the same order."""
+        obs = np.asarray(obs)
+        rules = np.zeros((len(obs), 1), dtype=np.int64)
+        phi = np.ones((len(obs), 1))
+        for part, i, stride in zip(self.partitions, self._idx, self._strides, strict=True):
+            t = (obs[:, i].astype(np.float64) - part.low) / ((part.high - part.low) / (part.n - 1))
+            k = np.clip(np.floor(t), 0, part.n - 2)
+            w = np.clip(t - k, 0.0, 1.0)[:, None]  # Partition.locate, as arrays
+            k = k.astype(np.int64)[:, None] * stride
+            rules = np.concatenate([rules + k, rules + k + stride], axis=1)
+            phi = np.concatenate([phi * (1.0 - w), phi * w], axis=1)
+        return rules, phi
+
+    def batch(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy steering (u of Eq. 8, clipped) for a batch of observations (k, SIZE)."""
+        rules, phi = self.rules_batch(obs)
+        return np.clip((phi * np.asarray(self.chi)[rules]).sum(axis=1), -1.0, 1.0)
+
     def output(self, obs: np.ndarray) -> float:
         """u(x) of Eq. 8, unclipped."""
         rules, phi = self._rules(obs)

@@ -27,6 +27,7 @@ ENTRY_POINT_GROUP = "twocars.agents"
 _REGISTRY: dict[str, type[Agent] | str] = {
     "facl": "agents.facl:FACL",
     "facl_improved": "agents.facl:ImprovedFACL",
+    "facl_batched": "agents.facl_batched:BatchedFACL",
     "pure_pursuit": "baselines.classical:PurePursuit",
     "pn": "baselines.classical:ProportionalNavigation",
     "optimal": "baselines.optimal:OptimalPursuer",

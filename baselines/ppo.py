@@ -1,10 +1,13 @@
 """Stable-Baselines3 PPO on the Gymnasium single-agent views, behind the agent interface.
 
 - Observation: the full observation vector scaled by its bounds to [-1, 1] (``Scaled``).
-- Training: ``n_envs`` copies of the view in a ``DummyVecEnv`` (the game is cheap; processes
-  would cost more than they save on 2 cores), seeded, torch limited to ``torch_threads``
-  threads, each copy cycling through the run's training starts. The budget is counted in
-  env-steps (``steps_per_game`` x games for the benchmark's game budgets).
+- Training: ``n_envs`` games at once, seeded, torch limited to ``torch_threads`` threads,
+  the games cycling through the run's training starts. ``vec_env="batched"`` (the default
+  for the ideal game) plays them on batched arenas in one pymunk space
+  (``twocars.sb3.BatchedVecEnv``); ``"dummy"`` (and any realism option) on copies of the
+  Gymnasium view in a ``DummyVecEnv`` (processes would cost more than they save on 2
+  cores). The budget is counted in env-steps (``steps_per_game`` x games for the
+  benchmark's game budgets).
 - The other side is scripted (``twocars.single_agent``), or any policy given per agent.
 - Saving: SB3's own zip format (``model.save``: a zip of the torch weights and a JSON of
   the hyper-parameters), written atomically; ``PPOAgent.load`` reads it with SB3.
@@ -78,6 +81,7 @@ class PPOAgent(Agent):
         steps_per_game: int = 65,
         torch_threads: int = 1,
         ppo_kwargs: dict[str, Any] | None = None,
+        vec_env: str = "batched",
     ) -> None:
         super().__init__(config, role)
         reason = self.unsupported(config, role)
@@ -90,6 +94,9 @@ class PPOAgent(Agent):
             int(torch_threads),
         )
         self.ppo_kwargs = dict(ppo_kwargs or {})
+        if vec_env not in ("batched", "dummy"):
+            raise ValueError(f"vec_env must be 'batched' or 'dummy', got {vec_env!r}")
+        self.vec_env = "dummy" if config.realistic else vec_env  # batched: the ideal game
         self.model: Any = None
         low, high = bounds(config)
         self._centre, self._scale = (high + low) / 2, (high - low) / 2
@@ -110,6 +117,7 @@ class PPOAgent(Agent):
             "steps_per_game": self.steps_per_game,
             "torch_threads": self.torch_threads,
             "ppo_kwargs": self.ppo_kwargs,
+            "vec_env": self.vec_env,
         }
 
     def _make_vec_env(self, opponents: Mapping[str, Policy] | None, starts: Sequence[Start]):
@@ -117,6 +125,13 @@ class PPOAgent(Agent):
 
         learner = f"{self.role}_0"
         n = self.n_envs
+        if self.vec_env == "batched":
+            from twocars.sb3 import BatchedVecEnv
+
+            return BatchedVecEnv(
+                n, self.config, seed=self.seed_value or 0, learner=learner, policies=opponents,
+                starts=starts, scale=True,
+            )  # fmt: skip
 
         def make(k: int):
             def thunk() -> gym.Env:
@@ -168,6 +183,14 @@ class PPOAgent(Agent):
         scaled = ((obs - self._centre) / self._scale).astype(np.float32)
         action, _ = self.model.predict(scaled, deterministic=not explore)
         return float(np.clip(action[0], -1.0, 1.0))
+
+    def batch(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy steering for a batch of observations (k, SIZE): one forward pass."""
+        if self.model is None:
+            raise RuntimeError("the PPO agent has not been trained or loaded")
+        scaled = ((np.asarray(obs) - self._centre) / self._scale).astype(np.float32)
+        action, _ = self.model.predict(scaled, deterministic=True)
+        return np.clip(np.asarray(action, dtype=np.float64).reshape(len(scaled)), -1.0, 1.0)
 
     def save(self, path: str | os.PathLike[str]) -> None:
         """SB3's zip format, written to a temporary file and renamed."""

@@ -120,6 +120,20 @@ class QLearning(Agent):
             s = s * bins + (0 if k < 0 else bins - 1 if k >= bins else k)
         return s
 
+    def states(self, obs: np.ndarray) -> np.ndarray:
+        """``state`` of each row of ``obs`` (k, SIZE)."""
+        p = self.params
+        s = np.zeros(len(obs), dtype=np.int64)
+        for i, (lo, hi) in zip(self._idx, p.spans, strict=True):
+            k = np.floor((obs[:, i].astype(np.float64) - lo) / (hi - lo) * p.bins)
+            s = s * p.bins + np.clip(k, 0, p.bins - 1).astype(np.int64)
+        return s
+
+    def batch(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy steering for a batch of observations (k, SIZE), ties as ``act``."""
+        q = np.asarray(self.q)[self.states(np.asarray(obs))][:, self._order]
+        return self.levels[np.asarray(self._order)[q.argmax(axis=1)]]
+
     @property
     def epsilon(self) -> float:
         p = self.params

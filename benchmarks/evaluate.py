@@ -43,6 +43,17 @@ def play_games(
     return games
 
 
+def play(
+    config: GameConfig, policies: Mapping[str, Policy], starts: Sequence[Start], seed: int = 0
+) -> list[dict[str, Any]]:
+    """``play_games_batched`` when it plays the same games (the ideal game, and every policy
+    has an array version ``batch``), else ``play_games``."""
+    batchable = all(hasattr(policies[a], "batch") for a in config.agents)
+    if batchable and not config.realistic and len(starts) > 1:
+        return play_games_batched(config, policies, starts)
+    return play_games(config, policies, starts, seed)
+
+
 def summarise(games: Sequence[dict[str, Any]], evaders: Sequence[str]) -> dict[str, float]:
     """Capture rate, escape rate (target reached) and mean capture time, over evaders."""
     captured, escaped, times = 0, 0, []

@@ -24,7 +24,7 @@ from agents.training import train_online
 from baselines.optimal import capturable, solve_start
 from benchmarks.evaluate import (
     evaluation_starts,
-    play_games,
+    play,
     summarise,
     time_ratios,
     trajectory,
@@ -89,7 +89,7 @@ def run(
         policies.items(), desc="evaluating", disable=not progress, leave=False
     ):
         t = time.perf_counter()
-        games_played = play_games(cfg, {"pursuer_0": policy, "evader_0": evader}, starts)
+        games_played = play(cfg, {"pursuer_0": policy, "evader_0": evader}, starts)
         ratios = time_ratios(games_played, optimal_times)
         test = trajectory(cfg, {"pursuer_0": policy, "evader_0": evader}, twocars.PAPER_TEST_START)
         end = test["final"]["pursuer_0"]

@@ -36,7 +36,9 @@ from benchmarks.runner import EVAL_SEED, RunSpec, execute, start_set
 from benchmarks.scenarios import SCENARIOS, get_scenario
 from twocars.io import write_json_atomic
 
-PURSUER_AGENTS = ("facl", "facl_improved", "qlearning", "ppo", "pure_pursuit", "pn", "optimal")
+PURSUER_AGENTS = (
+    "facl", "facl_improved", "facl_batched", "qlearning", "ppo", "pure_pursuit", "pn", "optimal",
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,8 @@ def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
             reason = "self-play pairs agents that train alike (online, or in their own loop)"
         if not reason and scenario.independent and not cls.learns:
             reason = "a fixed law: independent learners are the shared one"
+        if not reason and scenario.independent and own_loop:
+            reason = "trains in its own loop: independent learners learn side by side online"
         if not reason and scenario.co_learner and getattr(cls, "needs_scripted_opponent", False):
             reason = "plans against the scripted evader's known path"
         if reason:

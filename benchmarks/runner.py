@@ -16,7 +16,7 @@ import numpy as np
 import twocars
 from agents.registry import agent_class, make_agent
 from agents.training import draw_starts, train_online
-from benchmarks.evaluate import play_games, summarise, time_ratios, trajectory
+from benchmarks.evaluate import play, summarise, time_ratios, trajectory
 from benchmarks.scenarios import get_scenario
 from twocars.config import make_config
 from twocars.io import write_json_atomic
@@ -162,7 +162,7 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
         return {**opponents, **own}
 
     def curve_point(_: Any) -> dict[str, float]:
-        games = play_games(config, policies(), evaluation[: spec.curve_games])
+        games = play(config, policies(), evaluation[: spec.curve_games])
         return summarise(games, evaders)
 
     result: dict[str, Any] = {"training": None}
@@ -196,7 +196,7 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
         report.starts_time_s = starts_time
         result["training"] = report.as_dict()
     t0 = time.perf_counter()
-    games = play_games(config, policies(), evaluation)
+    games = play(config, policies(), evaluation)
     metrics: dict[str, Any] = summarise(games, evaders)
     best = optimal_times(spec.scenario, evaluation)
     ratios = time_ratios(games, best) if best is not None else []
@@ -209,7 +209,7 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
         result["robustness"] = {}
         for label, overrides in DISTURBANCES.items():
             disturbed = config.replace(**overrides)
-            played = play_games(disturbed, policies(), evaluation)
+            played = play(disturbed, policies(), evaluation)
             figures = summarise(played, evaders)
             ratios = time_ratios(played, best) if best is not None else []
             figures["mean_time_ratio"] = float(np.mean(ratios)) if ratios else float("nan")

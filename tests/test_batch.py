@@ -130,9 +130,9 @@ def test_vector_env_matches_the_single_view():
 def test_sb3_vecenv_adapter_trains_ppo():
     from stable_baselines3 import PPO
 
-    from twocars.sb3 import BatchedPursuerVecEnv
+    from twocars.sb3 import BatchedVecEnv
 
-    env = BatchedPursuerVecEnv(16, seed=0)
+    env = BatchedVecEnv(16, seed=0)
     obs = env.reset()
     assert obs.shape == (16, 14)
     ended = 0

@@ -1,15 +1,19 @@
 """Stable-Baselines3 ``VecEnv`` adapter of the batched arenas (``twocars.batch``).
 
-``BatchedPursuerVecEnv(num_envs)`` is the pursuer's view of ``num_envs`` games in one pymunk
-space, in SB3's conventions: a finished game is reset in the same step, its last
+``BatchedVecEnv(num_envs, learner="pursuer_0")`` is one car's view of ``num_envs`` games in
+one pymunk space, in SB3's conventions: a finished game is reset in the same step, its last
 observation in ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.truncated"]``
-set on a time out. The other cars follow the scripted laws of ``twocars.single_agent``.
-Needs stable-baselines3 (``pip install 'twocars[rl]'``).
+set on a time out. The other cars follow ``twocars.single_agent.scripted_policies`` (or the
+``policies`` given; a policy with an array version ``batch(rows)`` is applied to every game
+at once). Games start from ``starts`` in order, then from the seeded sampler. With
+``scale=True`` observations are divided by their bounds' half-widths (every entry in
+[-1, 1], as ``baselines.ppo.Scaled``). Needs stable-baselines3 (``pip install
+'twocars[rl]'``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -19,63 +23,79 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from twocars.batch import OUTCOMES, BatchGame, steer_many
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds
-from twocars.policies import default_evader, pure_pursuit
-from twocars.starts import sample_start
+from twocars.policies import Policy
+from twocars.single_agent import scripted_policies
+from twocars.starts import Start, sample_start
 
 
-class BatchedPursuerVecEnv(VecEnv):
-    """The pursuer's view of batched arenas as an SB3 ``VecEnv``."""
+class BatchedVecEnv(VecEnv):
+    """One car's view of batched arenas as an SB3 ``VecEnv``."""
 
     render_mode = None
 
-    def __init__(self, num_envs: int, config: GameConfig | None = None, seed: int | None = None):
+    def __init__(
+        self,
+        num_envs: int,
+        config: GameConfig | None = None,
+        seed: int | None = None,
+        learner: str = "pursuer_0",
+        policies: Mapping[str, Policy] | None = None,
+        starts: Sequence[Start] = (),
+        scale: bool = False,
+    ) -> None:
         self.config = config if config is not None else make_config()
+        others = scripted_policies(self.config, learner, policies)
         self.game = BatchGame(self.config, num_envs)
+        self.learner = learner
+        self._car = self.config.agents.index(learner)
         low, high = bounds(self.config)
-        super().__init__(
-            num_envs,
-            spaces.Box(low, high, dtype=np.float32),
-            spaces.Box(-1.0, 1.0, (1,), np.float32),
-        )
-        cfg = self.config
-        self._others = [
-            pure_pursuit(cfg) if a.startswith("pursuer") else default_evader(cfg)
-            for a in cfg.agents[1:]
-        ]
+        self._centre, self._scale = ((high + low) / 2, (high - low) / 2) if scale else (0.0, 1.0)
+        space = spaces.Box(-1.0, 1.0, low.shape, np.float32) if scale else spaces.Box(low, high)
+        super().__init__(num_envs, space, spaces.Box(-1.0, 1.0, (1,), np.float32))
+        self._others = [others.get(a) for a in self.config.agents]
         self._rng = np.random.default_rng(seed)
-        self._actions = np.zeros((num_envs, 1))
+        self._starts, self._next = list(starts), 0
+        self._actions = np.zeros(num_envs)
         self._obs = np.zeros((num_envs, self.game.n_cars, len(low)), np.float32)
 
-    def _starts(self, n: int) -> list:
-        return [sample_start(self.config, self._rng) for _ in range(n)]
+    def _draw(self, n: int) -> list[Start]:
+        given = self._starts[self._next : self._next + n]
+        self._next += len(given)
+        return given + [sample_start(self.config, self._rng) for _ in range(n - len(given))]
+
+    def _view(self, obs: np.ndarray) -> np.ndarray:
+        return ((obs[:, self._car] - self._centre) / self._scale).astype(np.float32)
 
     def reset(self) -> np.ndarray:
-        self.game.reset(self._starts(self.num_envs))
+        self.game.reset(self._draw(self.num_envs))
         self._obs = self.game.observe()
-        return self._obs[:, 0].copy()
+        return self._view(self._obs)
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, 1)
+        self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs)
 
     def step_wait(self):
-        game = self.game
-        steering = np.concatenate(
-            [self._actions, steer_many(self._others, self._obs[:, 1:], game.alive[:, 1:])], axis=1
-        )
+        game, car = self.game, self._car
+        scripted = [p for p in self._others if p is not None]
+        rest = [k for k, p in enumerate(self._others) if p is not None]
+        steering = np.zeros((self.num_envs, game.n_cars))
+        steering[:, rest] = steer_many(scripted, self._obs[:, rest], game.alive[:, rest])
+        steering[:, car] = self._actions
         obs, rewards, terminated, truncated, outcome = game.step(steering)
-        done = terminated[:, 0] | truncated[:, 0]
+        done = terminated[:, car] | truncated[:, car]
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         if done.any():
+            last = self._view(obs)
             for i in np.flatnonzero(done):
                 infos[i] = {
-                    "terminal_observation": obs[i, 0].copy(),
-                    "TimeLimit.truncated": bool(truncated[i, 0]),
-                    "outcome": OUTCOMES[int(outcome[i, 0])],
+                    "terminal_observation": last[i],
+                    "TimeLimit.truncated": bool(truncated[i, car]),
+                    "outcome": OUTCOMES[int(outcome[i, car])],
                 }
-            game.reset(self._starts(int(done.sum())), mask=done)
+            game.reset(self._draw(int(done.sum())), mask=done)
             obs = game.observe()
         self._obs = obs
-        return obs[:, 0].copy(), rewards[:, 0].astype(np.float32), done, infos
+        return self._view(obs), rewards[:, car].astype(np.float32), done, infos
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:  # type: ignore[override]
         self._rng = np.random.default_rng(seed)

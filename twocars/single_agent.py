@@ -20,6 +20,27 @@ from twocars.env import PursuitEvasionEnv
 from twocars.policies import Policy, default_evader, pure_pursuit
 
 
+def scripted_policies(
+    config: GameConfig, learner: str, policies: Mapping[str, Policy] | None = None
+) -> dict[str, Policy]:
+    """A policy for every car but ``learner``: pure pursuit for pursuers, the default evader
+    law for evaders, replaced by ``policies`` where given (a name not scripted is an error)."""
+    if learner not in config.agents:
+        raise ValueError(f"unknown learner {learner!r}; agents are {list(config.agents)}")
+    scripted = {
+        a: (pure_pursuit(config) if a.startswith("pursuer") else default_evader(config))
+        for a in config.agents
+        if a != learner
+    }
+    for name, policy in (policies or {}).items():
+        if name not in scripted:
+            raise ValueError(
+                f"policy for {name!r}, which is not a scripted agent: {sorted(scripted)}"
+            )
+        scripted[name] = policy
+    return scripted
+
+
 class SingleAgentView(gym.Env):
     """The parallel env seen by one learner (``learner``), the others driven by policies."""
 
@@ -32,22 +53,8 @@ class SingleAgentView(gym.Env):
         **kwargs: Any,
     ) -> None:
         self.game = PursuitEvasionEnv(config, render_mode=render_mode, **kwargs)
-        cfg = self.game.config
-        if learner not in self.game.possible_agents:
-            raise ValueError(f"unknown learner {learner!r}; agents are {self.game.possible_agents}")
+        self.policies = scripted_policies(self.game.config, learner, policies)
         self.learner = learner
-        scripted = {
-            a: (pure_pursuit(cfg) if a.startswith("pursuer") else default_evader(cfg))
-            for a in self.game.possible_agents
-            if a != learner
-        }
-        for name, policy in (policies or {}).items():
-            if name not in scripted:
-                raise ValueError(
-                    f"policy for {name!r}, which is not a scripted agent: {sorted(scripted)}"
-                )
-            scripted[name] = policy
-        self.policies = scripted
         self.observation_space = self.game.observation_space(learner)
         self.action_space = self.game.action_space(learner)
         self.render_mode = render_mode

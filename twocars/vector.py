@@ -21,7 +21,7 @@ from gymnasium.vector.utils import batch_space
 from twocars.batch import BatchGame, steer_many
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds
-from twocars.policies import default_evader, pure_pursuit
+from twocars.single_agent import scripted_policies
 from twocars.starts import sample_start
 
 
@@ -42,11 +42,8 @@ class PursuerVectorEnv(VectorEnv):
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        cfg = self.config
-        self._scripted = [
-            pure_pursuit(cfg) if a.startswith("pursuer") else default_evader(cfg)
-            for a in cfg.agents
-        ]
+        others = scripted_policies(self.config, "pursuer_0")
+        self._scripted = [others.get(a) for a in self.config.agents]
         self._rng = np.random.default_rng()
         self._done = np.zeros(self.num_envs, dtype=bool)
         self._obs = np.zeros((self.num_envs, self.game.n_cars, len(low)), np.float32)
