@@ -92,11 +92,16 @@ def test_ray_executor_gives_the_local_executors_results(tmp_path):
 def test_perf_benchmark_measures_both_envs(tmp_path):
     from benchmarks import perf
 
-    result = perf.main(["--steps", "300", "--repeats", "2", "--json", str(tmp_path / "perf.json")])
+    out = str(tmp_path / "perf.json")
+    result = perf.main(["--steps", "300", "--repeats", "2", "--json", out, "--batch", "32"])
     assert result["median_steps_per_s"]["twocars"] > 0
     assert json.loads((tmp_path / "perf.json").read_text())["repeats"] == 2
     if "mpe2_simple_tag" in result["median_steps_per_s"]:
         assert result["ratio_vs_mpe2"] > 0
+    assert result["batched"]["arenas"] == 32 and len(result["batched"]["runs"]) == 2
+    assert result["batched"]["median_steps_per_s"] > 0
+    if "vmas_steps_per_s" in result["batched"]:
+        assert result["batched"]["ratio_vs_vmas"] > 0
 
 
 def test_independent_learners_and_ppo_self_play(tmp_path):
