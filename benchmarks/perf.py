@@ -1,11 +1,14 @@
 """Env-steps per second of the 1v1 parallel env, beside MPE2's ``simple_tag_v3`` when installed.
 
-    python -m benchmarks.perf [--steps 100000] [--repeats 5] [--json out.json] [--batch 4096]
+    python -m benchmarks.perf [--steps 100000] [--repeats 5] [--json out.json]
+                              [--batch 4096] [--evaluate 1000]
 
 Both envs are stepped with random actions drawn beforehand (so the timing is the env's, not
 the sampler's), resetting whenever a game ends; each figure is the median of ``--repeats``
 runs, measured in the same process, and the ratio compares the medians. MPE2's game is
 ``simple_tag_v3`` with one adversary, one good agent and no obstacles, continuous actions.
+``--batch N`` also times N batched arenas (and VMAS's ``simple_tag`` 1v1 with N envs on one
+CPU thread, when vmas is installed); ``--evaluate N`` the evaluation of agents on N starts.
 """
 
 from __future__ import annotations
@@ -119,6 +122,31 @@ def vmas_steps_per_second(n: int, steps: int) -> float | None:
     return rate
 
 
+EVALUATED = ("facl_improved", "facl_batched", "qlearning", "pn", "pure_pursuit")
+
+
+def evaluation_seconds(n: int, repeats: int, seed: int = 0) -> dict[str, float]:
+    """Seconds (median of ``repeats``) to evaluate each agent of ``EVALUATED`` (untrained:
+    their initial tables) against the paper's evader on ``n`` seeded starts of the paper's
+    game, with ``benchmarks.evaluate.play`` (batched arenas)."""
+    from agents.registry import make_agent
+    from benchmarks.evaluate import evaluation_starts, play
+    from twocars.policies import default_evader
+
+    cfg = twocars.make_config()
+    starts = evaluation_starts(cfg, n, seed)
+    out = {}
+    for name in EVALUATED:
+        policies = {"pursuer_0": make_agent(name, cfg), "evader_0": default_evader(cfg)}
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            play(cfg, policies, starts)
+            times.append(time.perf_counter() - t0)
+        out[name] = statistics.median(times)
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -127,6 +155,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--repeats", type=int, default=5, help="runs per env (median)")
     parser.add_argument("--json", help="also write the result to this JSON file")
     parser.add_argument("--batch", type=int, default=0, help="also time this many batched arenas")
+    parser.add_argument(
+        "--evaluate", type=int, default=0, help="also time evaluating agents on this many starts"
+    )
     args = parser.parse_args(argv)
     if args.steps < 1 or args.repeats < 1:
         parser.error("--steps and --repeats must be >= 1")
@@ -159,6 +190,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             )
         else:
             print("vmas not installed: no batched comparison")
+    if args.evaluate:
+        result["evaluation_s"] = evaluation_seconds(args.evaluate, args.repeats)
+        for name, seconds in result["evaluation_s"].items():
+            print(f"{name:>18}: {seconds:.2f} s to evaluate on {args.evaluate} starts")
     if args.json:
         write_json_atomic(args.json, result)
     return result

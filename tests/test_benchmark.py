@@ -93,7 +93,9 @@ def test_perf_benchmark_measures_both_envs(tmp_path):
     from benchmarks import perf
 
     out = str(tmp_path / "perf.json")
-    result = perf.main(["--steps", "300", "--repeats", "2", "--json", out, "--batch", "32"])
+    result = perf.main(
+        ["--steps", "300", "--repeats", "2", "--json", out, "--batch", "32", "--evaluate", "20"]
+    )
     assert result["median_steps_per_s"]["twocars"] > 0
     assert json.loads((tmp_path / "perf.json").read_text())["repeats"] == 2
     if "mpe2_simple_tag" in result["median_steps_per_s"]:
@@ -102,6 +104,7 @@ def test_perf_benchmark_measures_both_envs(tmp_path):
     assert result["batched"]["median_steps_per_s"] > 0
     if "vmas_steps_per_s" in result["batched"]:
         assert result["batched"]["ratio_vs_vmas"] > 0
+    assert set(result["evaluation_s"]) == set(perf.EVALUATED)
 
 
 def test_independent_learners_and_ppo_self_play(tmp_path):

@@ -179,6 +179,7 @@ class BatchGame:
         self._rate_max = rate_bound(config)
         self._c, self._far = closing_speed(config), reinforcement_far(config)
         self._bounds = (x0, y0, x1, y1)
+        self._before: tuple[np.ndarray, np.ndarray | None] | None = None
         self._series = 0.5 * config.dt * self.max_turn.max() <= _SERIES
         self._speed = np.tile(self.speed, (n, 1))  # contiguous: the kernel's arrays all are
         self._swap = np.arange(n * 2).reshape(n, 2)[:, ::-1].copy()  # 1v1: the other car
@@ -248,6 +249,7 @@ class BatchGame:
         self._captures[which] = 0
         self._reached[which] = 0
         self._write_poses(which)
+        self._before = None
         if self.n_cars > 2:
             self._assign()
 
@@ -303,7 +305,9 @@ class BatchGame:
             bad = np.argwhere(~np.isfinite(steering))[0]
             raise ValueError(f"steering of arena {bad[0]}, {cfg.agents[bad[1]]} is not finite")
         playing = self.alive.copy()
-        d0, t0 = self._pair_distance(), self._target_distance()
+        if self._before is None:  # distances to the opponents before the step
+            self._before = (self._pair_distance(), self._target_distance())
+        d0, t0 = self._before
         dt = cfg.dt
         w = self.max_turn * np.clip(steering, -1.0, 1.0)  # Eqs 19-20
         w[~playing] = 0.0
@@ -365,8 +369,10 @@ class BatchGame:
         self.alive &= ~(end | timed)
         terminated = playing & (outcome > 0) & (outcome != TIME_OUT)
         truncated = playing & (outcome == TIME_OUT)
+        self._before = (d1, t1)  # the next step's, unless opponents change
         if self.n_cars > 2:
             self._assign()
+            self._before = None
         return self.observe(), rewards, terminated, truncated, outcome
 
     def _pair_distance(self) -> np.ndarray:
