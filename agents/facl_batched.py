@@ -13,7 +13,10 @@ With one game firing rule l this is the paper's update (phi <= 1). When many do,
 firing-weighted mean of their errors: never a longer step than one game's full one (a plain
 sum would take steps up to ``arenas`` times too long on the rules every game visits). The
 plain mean of the online updates (dividing by the number of games firing the rule) learns
-slower: 0.925 capture rate against 0.98 for this one at 16 arenas and 1100 games. Everything else is the parent's: inputs, sets, rates, sigma, Eq. 45,
+slower: 0.925 capture rate against 0.98 for this one at 16 arenas and 1100 games.
+The default, 64 arenas, trains about 2.5x faster than the online loop (about 0.9 s for
+1100 games) at a capture rate within a few points of ``facl_improved``'s (0.94 against
+0.97 on ``paper_1v1``, 3 seeds); 16 arenas gave 0.945 in 2.5 s, 128 gave 0.92 in 0.5 s. Everything else is the parent's: inputs, sets, rates, sigma, Eq. 45,
 the schedule (critic-only games first, counted in finished games) and the saved tables,
 so a trained ``BatchedFACL`` acts exactly as the online agent with the same tables.
 The other cars follow scripted policies (their array versions when they have them);
@@ -54,7 +57,7 @@ class BatchedFACL(ImprovedFACL):
         config: GameConfig,
         role: str = "pursuer",
         seed: int | None = None,
-        arenas: int = 16,
+        arenas: int = 64,
         **params: Any,
     ) -> None:
         super().__init__(config, role, seed, **params)

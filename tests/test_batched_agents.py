@@ -85,7 +85,7 @@ def test_batched_facl_improves_over_table_3(starts):
     evader = {"evader_0": seek_target(CFG)}
     before = BatchedFACL(CFG, seed=0, **FAITHFUL)
     rate0 = summarise(play(CFG, {"pursuer_0": before, **evader}, evaluation), ["evader_0"])
-    agent = BatchedFACL(CFG, seed=0, critic_games=20, games=180, **FAITHFUL)
+    agent = BatchedFACL(CFG, seed=0, arenas=16, critic_games=20, games=180, **FAITHFUL)
     report = agent.train(200, evader, starts=train)
     assert report.games == 200 and sum(report.outcomes.values()) == 200
     rate1 = summarise(play(CFG, {"pursuer_0": agent, **evader}, evaluation), ["evader_0"])
