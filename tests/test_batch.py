@@ -161,3 +161,37 @@ def test_array_versions_of_the_scripted_laws_match():
         flee(twocars.make_config("classic")),
     ):
         assert np.allclose([law(o) for o in obs], law.batch(obs), atol=1e-9)
+
+
+@pytest.mark.parametrize(
+    "kwargs", [{}, {"n_pursuers": 2}, {"n_pursuers": 3, "n_evaders": 2}, {"target": None}]
+)
+def test_bulk_sampler_meets_the_conditions_like_the_scalar_check(kwargs):
+    from twocars.starts import conditions_batch, meets_conditions, sample_poses
+
+    cfg = twocars.make_config(**kwargs)
+    rng = np.random.default_rng(0)
+    x0, y0, x1, y1 = cfg.arena
+    c = len(cfg.agents)
+    draws = np.stack(
+        [rng.uniform(x0 - 5, x1 + 5, (4000, c)), rng.uniform(y0 - 5, y1 + 5, (4000, c)),
+         rng.uniform(-4, 4, (4000, c))], axis=-1,
+    )  # fmt: skip
+    mask = conditions_batch(cfg, draws)
+    expected = [
+        meets_conditions(cfg, dict(zip(cfg.agents, map(tuple, d), strict=True))) for d in draws
+    ]
+    assert mask.tolist() == expected and 0 < mask.sum() < len(mask)
+    poses = sample_poses(cfg, np.random.default_rng(5), 50)
+    assert poses.shape == (50, c, 3) and conditions_batch(cfg, poses).all()
+    assert np.array_equal(poses, sample_poses(cfg, np.random.default_rng(5), 50))
+    assert sample_poses(cfg, rng, 0).shape == (0, c, 3)
+
+
+def test_malloc_tuning_applies_on_glibc():
+    import platform
+
+    from twocars.batch import keep_freed_memory
+
+    if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
+        assert keep_freed_memory() is True

@@ -230,9 +230,7 @@ class BatchGame:
             starts = [sample_start(self.config, rng) for _ in which]
         if len(starts) != len(which):
             raise ValueError(f"{len(which)} arenas to reset, {len(starts)} starts given")
-        names = self.config.agents
-        pose = np.array([[start[nm] for nm in names] for start in starts], dtype=np.float64)
-        self.reset_poses(pose.reshape(len(which), self.n_cars, 3), which)
+        self.reset_poses(start_poses(self.config, starts), which)
 
     def reset_poses(self, pose: np.ndarray, which: np.ndarray) -> None:
         """Restart arenas ``which`` (indices) with the cars at ``pose`` (k, cars, 3): x, y,
@@ -437,6 +435,13 @@ class BatchGame:
         if out.any():  # out of the game, like twocars.arena.Arena.remove
             self.alive &= ~out
             self.turn = np.where(out, 0.0, self.turn)
+
+
+def start_poses(config: GameConfig, starts: list[Start]) -> np.ndarray:
+    """Starts (``{agent: (x, y, heading)}``) as a (k, cars, 3) array in agent order."""
+    names = config.agents
+    pose = np.array([[start[nm] for nm in names] for start in starts], dtype=np.float64)
+    return pose.reshape(len(starts), len(names), 3)
 
 
 def _cos_sin(half: np.ndarray, series: bool) -> tuple[np.ndarray, np.ndarray]:

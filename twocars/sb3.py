@@ -20,12 +20,12 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from twocars.batch import OUTCOMES, BatchGame, steer_many
+from twocars.batch import OUTCOMES, BatchGame, start_poses, steer_many
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds
 from twocars.policies import Policy
 from twocars.single_agent import scripted_policies
-from twocars.starts import Start, sample_start
+from twocars.starts import Start, sample_poses
 
 
 class BatchedVecEnv(VecEnv):
@@ -58,16 +58,19 @@ class BatchedVecEnv(VecEnv):
         self._actions = np.zeros(num_envs)
         self._obs = np.zeros((num_envs, self.game.n_cars, len(low)), np.float32)
 
-    def _draw(self, n: int) -> list[Start]:
-        given = self._starts[self._next : self._next + n]
+    def _restart(self, which: np.ndarray) -> None:
+        """Restart arenas ``which`` from the next given starts, then from the sampler."""
+        given = self._starts[self._next : self._next + len(which)]
         self._next += len(given)
-        return given + [sample_start(self.config, self._rng) for _ in range(n - len(given))]
+        poses = start_poses(self.config, given)
+        drawn = sample_poses(self.config, self._rng, len(which) - len(given))
+        self.game.reset_poses(np.concatenate([poses, drawn]), which)
 
     def _view(self, obs: np.ndarray) -> np.ndarray:
         return ((obs[:, self._car] - self._centre) / self._scale).astype(np.float32)
 
     def reset(self) -> np.ndarray:
-        self.game.reset(self._draw(self.num_envs))
+        self._restart(np.arange(self.num_envs))
         self._obs = self.game.observe()
         return self._view(self._obs)
 
@@ -92,7 +95,7 @@ class BatchedVecEnv(VecEnv):
                     "TimeLimit.truncated": bool(truncated[i, car]),
                     "outcome": OUTCOMES[int(outcome[i, car])],
                 }
-            game.reset(self._draw(int(done.sum())), mask=done)
+            self._restart(np.flatnonzero(done))
             obs = game.observe()
         self._obs = obs
         return self._view(obs), rewards[:, car].astype(np.float32), done, infos

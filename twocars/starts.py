@@ -85,11 +85,64 @@ def sample_start(
             start = {n: (p[0], p[1], p[2]) for n, p in zip(names, poses, strict=True)}
             if meets_conditions(config, start) and (accept is None or accept(config, start)):
                 return start
-    raise RuntimeError(
-        f"no start met the conditions in {max_tries} draws: the arena {config.arena} may be "
+    raise _no_start(config, max_tries)
+
+
+def _no_start(config: GameConfig, tries: int) -> RuntimeError:
+    return RuntimeError(
+        f"no start met the conditions in {tries} draws: the arena {config.arena} may be "
         f"too small for {config.n_pursuers} pursuers and {config.n_evaders} evaders with "
         f"start_margin={config.start_margin} and start_min_distance={config.start_min_distance}"
     )
+
+
+def conditions_batch(config: GameConfig, poses: np.ndarray) -> np.ndarray:
+    """``meets_conditions`` for many candidates at once: ``poses`` (k, cars, 3) in the order
+    of ``config.agents``; returns a (k,) mask (equal to ``meets_conditions``, tested)."""
+    x0, y0, x1, y1 = config.arena
+    m, n_p = config.start_margin, config.n_pursuers
+    x, y = poses[..., 0], poses[..., 1]
+    ok = ((x >= x0 + m) & (x <= x1 - m) & (y >= y0 + m) & (y <= y1 - m)).all(axis=1)
+    px, py, pth = x[:, :n_p], y[:, :n_p], poses[:, :n_p, 2]
+    ex, ey = x[:, n_p:], y[:, n_p:]
+    d = np.hypot(ex[:, :, None] - px[:, None, :], ey[:, :, None] - py[:, None, :])  # (k, e, p)
+    near = d.argmin(axis=2)  # each evader's nearest pursuer (the first on ties, as min())
+    take = np.take_along_axis
+    ok &= (take(d, near[..., None], 2)[..., 0] >= config.start_min_distance).all(axis=1)
+    nx, ny, nth = take(px, near, 1), take(py, near, 1), take(pth, near, 1)
+    ok &= ((ex - nx) * np.cos(nth) + (ey - ny) * np.sin(nth) >= 0.0).all(axis=1)  # condition 2
+    if config.target is not None:
+        tx, ty = config.target
+        d_e = np.hypot(tx - ex, ty - ey)  # (k, e)
+        ok &= (d_e > config.car_radius + config.target_radius + m).all(axis=1)
+        d_p = np.hypot(tx - px, ty - py)  # (k, p)
+        ok &= (d_p[:, None, :] > d_e[:, :, None]).all(axis=(1, 2))  # condition 1
+    return ok
+
+
+def sample_poses(
+    config: GameConfig, rng: np.random.Generator, n: int, max_tries: int = 1_000_000
+) -> np.ndarray:
+    """``n`` starts meeting conditions 1-2 as an array (n, cars, 3) of x, y, heading (in the
+    order of ``config.agents``), drawn by rejection in bulk: for batched arenas' resets.
+    Seeded, but another sequence than repeated ``sample_start`` calls."""
+    x0, y0, x1, y1 = config.arena
+    m = config.start_margin
+    low = np.array([x0 + m, y0 + m, -math.pi])
+    span = np.array([x1 - x0 - 2 * m, y1 - y0 - 2 * m, 2 * math.pi])
+    found = [np.empty((0, len(config.agents), 3))]
+    count, tries, chunk = 0, 0, max(64, 4 * n)
+    while count < n:
+        if tries >= max_tries:
+            raise _no_start(config, tries)
+        draws = low + span * rng.random((chunk, len(config.agents), 3))
+        good = draws[conditions_batch(config, draws)]
+        found.append(good)
+        count += len(good)
+        tries += chunk
+        rate = max(count / tries, 1e-4)  # size the next chunk to what is missing
+        chunk = int(min(1 << 16, max(64, 1.2 * (n - count) / rate)))
+    return np.concatenate(found)[:n]
 
 
 def validate_start(config: GameConfig, start: Mapping[str, object] | str) -> Start:

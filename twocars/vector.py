@@ -22,7 +22,7 @@ from twocars.batch import BatchGame, steer_many
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds
 from twocars.single_agent import scripted_policies
-from twocars.starts import sample_start
+from twocars.starts import sample_poses
 
 
 class PursuerVectorEnv(VectorEnv):
@@ -52,11 +52,12 @@ class PursuerVectorEnv(VectorEnv):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         starts = (options or {}).get("initial_state")
+        everyone = np.arange(self.num_envs)
         if starts is None:
-            starts = [sample_start(self.config, self._rng) for _ in range(self.num_envs)]
-        elif isinstance(starts, dict):
-            starts = [starts] * self.num_envs
-        self.game.reset(list(starts))
+            self.game.reset_poses(sample_poses(self.config, self._rng, self.num_envs), everyone)
+        else:
+            starts = [starts] * self.num_envs if isinstance(starts, dict) else list(starts)
+            self.game.reset(starts)
         self._done[:] = False
         self._obs = self.game.observe()
         return self._obs[:, 0].copy(), {}
@@ -75,9 +76,8 @@ class PursuerVectorEnv(VectorEnv):
         code = outcome[:, 0].copy()
         if self._done.any():  # next-step autoreset of the games that ended last step
             which = self._done
-            self.game.reset(
-                [sample_start(self.config, self._rng) for _ in range(int(which.sum()))], mask=which
-            )
+            fresh = np.flatnonzero(which)
+            self.game.reset_poses(sample_poses(self.config, self._rng, len(fresh)), fresh)
             obs = self.game.observe()
             reward[which], term[which], trunc[which], code[which] = 0.0, False, False, 0
         self._done = term | trunc
