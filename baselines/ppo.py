@@ -2,11 +2,13 @@
 
 - Observation: the full observation vector scaled by its bounds to [-1, 1] (``Scaled``).
 - Training: ``n_envs`` games at once, seeded, torch limited to ``torch_threads`` threads,
-  the games cycling through the run's training starts. ``vec_env="batched"`` (the default
-  for the ideal game) plays them on batched arenas in one pymunk space
-  (``twocars.sb3.BatchedVecEnv``); ``"dummy"`` (and any realism option) on copies of the
-  Gymnasium view in a ``DummyVecEnv`` (processes would cost more than they save on 2
-  cores). The budget is counted in env-steps (``steps_per_game`` x games for the
+  the games cycling through the run's training starts. ``vec_env="batched"`` plays them on
+  batched arenas in one pymunk space (``twocars.sb3.BatchedVecEnv``); ``"dummy"`` on copies
+  of the Gymnasium view in a ``DummyVecEnv`` (processes would cost more than they save on 2
+  cores); ``"auto"`` (the default) picks batched arenas from ``BATCHED_FROM`` envs on, where
+  they are faster (measured, env-steps/s with random actions: 8 envs 20k batched against
+  38k dummy, 16: 35k / 38k, 32: 67k / 39k, 64: 101k / 39k), and always the dummy one under
+  realism options. The budget is counted in env-steps (``steps_per_game`` x games for the
   benchmark's game budgets).
 - The other side is scripted (``twocars.single_agent``), or any policy given per agent.
 - Saving: SB3's own zip format (``model.save``: a zip of the torch weights and a JSON of
@@ -34,6 +36,9 @@ from twocars.observation import bounds
 from twocars.policies import Policy
 from twocars.single_agent import SingleAgentView
 from twocars.starts import Start
+
+BATCHED_FROM = 32
+"""``vec_env="auto"`` uses batched arenas from this many envs on."""
 
 
 class Scaled(gym.ObservationWrapper):
@@ -81,7 +86,7 @@ class PPOAgent(Agent):
         steps_per_game: int = 65,
         torch_threads: int = 1,
         ppo_kwargs: dict[str, Any] | None = None,
-        vec_env: str = "batched",
+        vec_env: str = "auto",
     ) -> None:
         super().__init__(config, role)
         reason = self.unsupported(config, role)
@@ -94,8 +99,10 @@ class PPOAgent(Agent):
             int(torch_threads),
         )
         self.ppo_kwargs = dict(ppo_kwargs or {})
-        if vec_env not in ("batched", "dummy"):
-            raise ValueError(f"vec_env must be 'batched' or 'dummy', got {vec_env!r}")
+        if vec_env not in ("auto", "batched", "dummy"):
+            raise ValueError(f"vec_env must be 'auto', 'batched' or 'dummy', got {vec_env!r}")
+        if vec_env == "auto":
+            vec_env = "batched" if self.n_envs >= BATCHED_FROM else "dummy"
         self.vec_env = "dummy" if config.realistic else vec_env  # batched: the ideal game
         self.model: Any = None
         low, high = bounds(config)

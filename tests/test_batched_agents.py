@@ -133,10 +133,11 @@ def test_play_picks_batched_arenas_with_the_same_outcomes(starts):
 
 
 def test_ppo_trains_on_batched_arenas_and_acts_in_batches():
-    agent = make_agent("ppo", CFG, n_envs=8, ppo_kwargs={"n_steps": 64, "batch_size": 64})
-    assert agent.vec_env == "batched"
+    agent = make_agent("ppo", CFG, n_envs=32, ppo_kwargs={"n_steps": 16, "batch_size": 64})
+    assert agent.vec_env == "batched"  # "auto" from 32 envs on
+    assert make_agent("ppo", CFG).vec_env == "dummy"  # 8 envs: the faster one there
     agent.seed(0)
-    report = agent.train(8, {"evader_0": seek_target(CFG)}, starts=[twocars.PAPER_TEST_START] * 8)
+    report = agent.train(8, {"evader_0": seek_target(CFG)}, starts=[twocars.PAPER_TEST_START] * 32)
     assert report.env_steps >= 512
     obs = _observations(2)
     assert np.allclose(agent.batch(obs), [agent.act(o) for o in obs], atol=1e-6)
