@@ -185,10 +185,8 @@ class FACL(Agent):
         rules = np.zeros((len(obs), 1), dtype=np.int64)
         phi = np.ones((len(obs), 1))
         for part, i, stride in zip(self.partitions, self._idx, self._strides, strict=True):
-            t = (obs[:, i].astype(np.float64) - part.low) / ((part.high - part.low) / (part.n - 1))
-            k = np.clip(np.floor(t), 0, part.n - 2)
-            w = np.clip(t - k, 0.0, 1.0)[:, None]  # Partition.locate, as arrays
-            k = k.astype(np.int64)[:, None] * stride
+            k, w = part.locate_many(obs[:, i])
+            k, w = k[:, None] * stride, w[:, None]
             rules = np.concatenate([rules + k, rules + k + stride], axis=1)
             phi = np.concatenate([phi * (1.0 - w), phi * w], axis=1)
         return rules, phi

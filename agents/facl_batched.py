@@ -37,12 +37,8 @@ from agents.facl import ImprovedFACL
 from agents.registry import register
 from agents.training import TrainingReport, draw_starts
 from twocars.config import GameConfig
-from twocars.observation import index
 from twocars.policies import Policy
-from twocars.rewards import closing_speed, reinforcement, reinforcement_far
 from twocars.starts import Start
-
-_D = int(index("distance")[0])
 
 
 @register("facl_batched")
@@ -106,7 +102,6 @@ class BatchedFACL(ImprovedFACL):
         given = n
         playing = np.ones(n, dtype=bool)  # arenas holding a game (not idle at the end)
         obs = game.observe()
-        eq45 = (closing_speed(cfg), cfg.capture_radius, reinforcement_far(cfg))
         bar = tqdm(total=games, desc=f"training {self.name}", disable=not progress, leave=False)
         t0 = time.perf_counter()
         while report.games < games:
@@ -124,12 +119,9 @@ class BatchedFACL(ImprovedFACL):
             next_obs, rewards, terminated, _, outcome = game.step(steering)
             report.env_steps += int(live.any(axis=1).sum())
             after = next_obs[:, mine][live]
-            if p.reward == "eq45":  # Eqs 42-45 from the observed distances
-                d0, d1 = rows[:, _D].astype(np.float64), after[:, _D].astype(np.float64)
-                r = reinforcement(d1, (d1 - d0) / cfg.dt, *eq45, xp=np)
-            else:
-                r = rewards[:, mine][live]
-            self.update(rows, noise, r, after, terminated[:, mine][live])
+            eq45 = p.reward == "eq45"  # Eqs 42-45 from the observed distances
+            r = self._eq45.batch(rows, after) if eq45 else rewards[:, mine][live]
+            self.update(rows, noise, r, after, terminated[:, mine][live], (rules, phi))
             for code in outcome[:, mine][live & (outcome[:, mine] > 0)].tolist():
                 report.outcomes[OUTCOMES[code]] = report.outcomes.get(OUTCOMES[code], 0) + 1
             done = np.flatnonzero(game.over() & playing)
@@ -142,7 +134,9 @@ class BatchedFACL(ImprovedFACL):
             if len(fresh):
                 game.reset(starts[given : given + len(fresh)], mask=np.isin(np.arange(n), fresh))
                 given += len(fresh)
-            obs = game.observe() if len(fresh) else next_obs
+            obs = next_obs
+            if len(fresh):
+                obs[fresh] = game.observe(fresh)
         bar.close()
         report.wall_time_s = time.perf_counter() - t0
         return report
@@ -154,13 +148,15 @@ class BatchedFACL(ImprovedFACL):
         reward: np.ndarray,
         next_obs: np.ndarray,
         terminated: np.ndarray,
+        fired: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         """One update from k transitions (rows of the arrays): the observations, the
         exploration noise n of each action (u' - u), r(k+1), the next observations and
-        whether each game ended (V(k+1) = 0 then)."""
+        whether each game ended (V(k+1) = 0 then). ``fired``: ``rules_batch(obs)`` when the
+        caller has it (from acting)."""
         p = self.params
         chi, zeta = np.asarray(self.chi), np.asarray(self.zeta)
-        rules, phi = self.rules_batch(obs)
+        rules, phi = self.rules_batch(obs) if fired is None else fired
         next_rules, next_phi = self.rules_batch(next_obs)
         v_next = np.where(terminated, 0.0, (next_phi * zeta[next_rules]).sum(axis=1))
         delta = reward + p.gamma * v_next - (phi * zeta[rules]).sum(axis=1)  # Eq. 14

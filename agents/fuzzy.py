@@ -97,6 +97,12 @@ class Partition:
         k = int(t)
         return k, t - k
 
+    def locate_many(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``locate`` for an array of inputs: (k, w) arrays (equal to it, tested)."""
+        t = (np.asarray(x, dtype=np.float64) - self.low) / ((self.high - self.low) / (self.n - 1))
+        k = np.clip(np.floor(t), 0, self.n - 2)
+        return k.astype(np.int64), np.clip(t - k, 0.0, 1.0)
+
 
 class FuzzySystem:
     """A zero-order TSK system over the product of input partitions, one consequent per rule

@@ -84,13 +84,11 @@ def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> float:
     actions, observations and rewards included, finished arenas restarted (in the timing)
     from a pool of starts drawn beforehand."""
     from twocars.batch import BatchGame
-    from twocars.starts import sample_start
+    from twocars.starts import sample_poses
 
     cfg = twocars.make_config()
     rng = np.random.default_rng(seed)
-    pool = np.array(
-        [[s[a] for a in cfg.agents] for s in (sample_start(cfg, rng) for _ in range(256))]
-    )  # (256, cars, 3)
+    pool = sample_poses(cfg, rng, 256)  # (256, cars, 3)
     game = BatchGame(cfg, n)
     game.reset_poses(pool[np.arange(n) % 256], np.arange(n))
     actions = rng.uniform(-1.0, 1.0, (8, n, game.n_cars))

@@ -69,6 +69,16 @@ def test_mirrored_poses_equal_pymunks_bodies_bit_for_bit(kwargs):
     assert resets > 50  # restarted arenas were placed where the arrays say
 
 
+@pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2}])
+def test_observing_some_arenas_gives_their_rows(kwargs):
+    game = BatchGame(twocars.make_config(**kwargs), 12)
+    game.reset(rng=np.random.default_rng(0))
+    for _ in range(5):
+        game.step(np.random.default_rng(1).uniform(-1, 1, game.x.shape))
+    which = np.array([0, 3, 4, 11])
+    assert np.array_equal(game.observe(which), game.observe()[which])
+
+
 def test_bad_steering_is_named():
     game = BatchGame(twocars.make_config(), 3)
     game.reset(rng=np.random.default_rng(0))

@@ -38,6 +38,10 @@ def test_partition_is_ruspini_and_matches_the_fast_path():
         fast[k] += 1 - w
         fast[k + 1] += w
         assert np.allclose(fast, row)
+    ks, ws = part.locate_many(xs)
+    assert [(int(k), float(w)) for k, w in zip(ks, ws, strict=True)] == [
+        part.locate(float(x)) for x in xs
+    ]
     # Fig. 18: NB peaks at -2 and saturates to the left; ZE is 0.5 at +-0.5
     assert mu[0, 0] == 1.0 and part.memberships(0.5)[2] == pytest.approx(0.5)
     with pytest.raises(ValueError, match="low < high"):

@@ -38,11 +38,11 @@ import numpy as np
 import pymunk
 import pymunk.batch as pb
 
-from twocars.arena import _CATEGORY, _MASK, EVADER, PURSUER, TARGET, _chipmunk
+from twocars.arena import EVADER, PURSUER, TARGET, _chipmunk, _sensor
 from twocars.config import GameConfig
 from twocars.observation import ARRAY, SIZE, rate_bound, relative, wrap_array
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
-from twocars.starts import Start, sample_start
+from twocars.starts import Start, sample_poses
 
 CAPTURED, REACHED, LEFT, TIME_OUT, OPPONENTS_OUT = 1, 2, 3, 4, 5
 OUTCOMES = {0: None, CAPTURED: "captured", REACHED: "reached_target", LEFT: "left_arena",
@@ -194,15 +194,13 @@ class BatchGame:
         px = self._px[which].ravel().tolist()
         py = self._py[which].ravel().tolist()
         angles = self.heading[which].ravel().tolist()
-        bodies = self.bodies
         if _chipmunk is None:
-            for k, x, y, th in zip(cars, px, py, angles, strict=True):
-                _set_position(bodies[k], (x, y))
-                _set_angle(bodies[k], th)
-            return
-        set_position, set_angle = _chipmunk.cpBodySetPosition, _chipmunk.cpBodySetAngle
-        for k, x, y, th in zip(cars, px, py, angles, strict=True):
-            handle = bodies[k]._body
+            handles = [self.bodies[k] for k in cars]
+            set_position, set_angle = _set_position, _set_angle
+        else:  # Chipmunk's own setters through pymunk's cffi module, as twocars.arena
+            handles = [self.bodies[k]._body for k in cars]
+            set_position, set_angle = _chipmunk.cpBodySetPosition, _chipmunk.cpBodySetAngle
+        for handle, x, y, th in zip(handles, px, py, angles, strict=True):
             set_position(handle, (x, y))
             set_angle(handle, th)
 
@@ -222,12 +220,14 @@ class BatchGame:
         rng: np.random.Generator | None = None,
     ) -> None:
         """Restart the arenas of ``mask`` (default all) from ``starts`` (one per restarted
-        arena, each ``{agent: (x, y, heading)}``) or from the seeded sampler."""
+        arena, each ``{agent: (x, y, heading)}``) or from the seeded bulk sampler
+        (``twocars.starts.sample_poses``)."""
         mask = np.ones(self.n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
         which = np.flatnonzero(mask)
         if starts is None:
             rng = rng if rng is not None else np.random.default_rng()
-            starts = [sample_start(self.config, rng) for _ in which]
+            self.reset_poses(sample_poses(self.config, rng, len(which)), which)
+            return
         if len(starts) != len(which):
             raise ValueError(f"{len(which)} arenas to reset, {len(starts)} starts given")
         self.reset_poses(start_poses(self.config, starts), which)
@@ -265,27 +265,32 @@ class BatchGame:
         self.opponent[:, :n_p] = np.where(has_e, n_p + d_e.argmin(axis=2), self.opponent[:, :n_p])
         self.opponent[:, n_p:] = np.where(has_p, d_p.argmin(axis=1), self.opponent[:, n_p:])
 
-    def _opponents(self, values: np.ndarray) -> np.ndarray:
-        """Each car's opponent's entry of ``values`` (n, cars), contiguous."""
+    def _opponents(self, values: np.ndarray, rows: Any = slice(None)) -> np.ndarray:
+        """Each car's opponent's entry of ``values`` (arenas ``rows``, cars), contiguous."""
         if self.n_cars == 2:  # (a flat take: values[:, [1, 0]] would come out F-ordered)
-            return np.take(values.reshape(-1), self._swap)
-        return np.take_along_axis(values, self.opponent, 1)
+            return np.take(values.reshape(-1), self._swap[: len(values)])
+        return np.take_along_axis(values, self.opponent[rows], 1)
 
     def over(self) -> np.ndarray:
         """The arenas whose game is over (no car playing), (n,) bool."""
         return ~_any_car(self.alive)
 
-    def observe(self) -> np.ndarray:
-        """Every car's observation, shape (n, cars, SIZE), float32 (``twocars.observation``)."""
-        opp = self._opponents
-        heading = wrap_array(self.heading)
-        trig = (self._cos, self._sin, opp(self._cos), opp(self._sin))
+    def observe(self, which: np.ndarray | None = None) -> np.ndarray:
+        """Every car's observation, shape (n, cars, SIZE), float32 (``twocars.observation``);
+        with ``which`` (arena indices) only those arenas', (len(which), cars, SIZE)."""
+        rows: Any = slice(None) if which is None else np.asarray(which)
+        x, y, cos, sin = self.x[rows], self.y[rows], self._cos[rows], self._sin[rows]
+        heading, speed = wrap_array(self.heading[rows]), self._speed[rows]
+
+        def opp(values: np.ndarray) -> np.ndarray:
+            return self._opponents(values, rows)
+
         values = relative(
-            self.x, self.y, heading, self._speed, self.turn, opp(self.x), opp(self.y),
-            opp(heading), opp(self._speed), self.config.target, self._rate_max,
-            self.config.car_radius, xp=ARRAY, trig=trig,
+            x, y, heading, speed, self.turn[rows], opp(x), opp(y), opp(heading), opp(speed),
+            self.config.target, self._rate_max, self.config.car_radius, xp=ARRAY,
+            trig=(cos, sin, opp(cos), opp(sin)),
         )  # fmt: skip
-        out = np.empty((*self.x.shape, SIZE), dtype=np.float32)
+        out = np.empty((*x.shape, SIZE), dtype=np.float32)
         for k, v in enumerate(values):
             out[..., k] = v
         return out
@@ -310,11 +315,9 @@ class BatchGame:
         w = self.max_turn * np.clip(steering, -1.0, 1.0)  # Eqs 19-20
         w[~playing] = 0.0
         half = (0.5 * dt) * w
-        v = self.speed * _sinc_half(
-            half, self._series
-        )  # the chord of the arc: exact for a constant steering
+        v = self.speed * _sinc_half(half, self._series)  # along the chord of the arc
         v[~playing] = 0.0
-        chord = self.heading + half
+        chord = self.heading + half  # exact for a constant steering
         cos_c, sin_c = np.cos(chord), np.sin(chord)
         rec = self._car_records
         np.multiply(v, cos_c, out=rec[..., 0])
@@ -460,13 +463,6 @@ def _any_car(mask: np.ndarray) -> np.ndarray:
     for k in range(1, mask.shape[1]):
         out |= mask[:, k]
     return out
-
-
-def _sensor(shape: pymunk.Shape, kind: int) -> pymunk.Shape:
-    shape.sensor = True
-    shape.collision_type = kind
-    shape.filter = pymunk.ShapeFilter(categories=_CATEGORY[kind], mask=_MASK[kind])
-    return shape
 
 
 def steer_many(policies: Any, obs: np.ndarray, alive: np.ndarray | None = None) -> np.ndarray:

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from twocars.config import GameConfig
 from twocars.observation import index
 
@@ -76,3 +78,8 @@ class ObservedReinforcement:
     def __call__(self, obs: Any, next_obs: Any) -> float:
         d0, d1 = float(obs[_D]), float(next_obs[_D])
         return reinforcement(d1, (d1 - d0) / self.dt, self.c, self.near, self.far)
+
+    def batch(self, obs: Any, next_obs: Any) -> Any:
+        """The same for rows of observations (k, SIZE): a (k,) array."""
+        d0, d1 = obs[:, _D].astype(np.float64), next_obs[:, _D].astype(np.float64)
+        return reinforcement(d1, (d1 - d0) / self.dt, self.c, self.near, self.far, xp=np)

@@ -52,7 +52,8 @@ class BatchedVecEnv(VecEnv):
         self._centre, self._scale = ((high + low) / 2, (high - low) / 2) if scale else (0.0, 1.0)
         space = spaces.Box(-1.0, 1.0, low.shape, np.float32) if scale else spaces.Box(low, high)
         super().__init__(num_envs, space, spaces.Box(-1.0, 1.0, (1,), np.float32))
-        self._others = [others.get(a) for a in self.config.agents]
+        self._rest = [k for k, a in enumerate(self.config.agents) if a != learner]
+        self._laws = [others[self.config.agents[k]] for k in self._rest]
         self._rng = np.random.default_rng(seed)
         self._starts, self._next = list(starts), 0
         self._actions = np.zeros(num_envs)
@@ -79,10 +80,9 @@ class BatchedVecEnv(VecEnv):
 
     def step_wait(self):
         game, car = self.game, self._car
-        scripted = [p for p in self._others if p is not None]
-        rest = [k for k, p in enumerate(self._others) if p is not None]
+        rest = self._rest
         steering = np.zeros((self.num_envs, game.n_cars))
-        steering[:, rest] = steer_many(scripted, self._obs[:, rest], game.alive[:, rest])
+        steering[:, rest] = steer_many(self._laws, self._obs[:, rest], game.alive[:, rest])
         steering[:, car] = self._actions
         obs, rewards, terminated, truncated, outcome = game.step(steering)
         done = terminated[:, car] | truncated[:, car]
@@ -95,8 +95,9 @@ class BatchedVecEnv(VecEnv):
                     "TimeLimit.truncated": bool(truncated[i, car]),
                     "outcome": OUTCOMES[int(outcome[i, car])],
                 }
-            self._restart(np.flatnonzero(done))
-            obs = game.observe()
+            fresh = np.flatnonzero(done)
+            self._restart(fresh)
+            obs[fresh] = game.observe(fresh)
         self._obs = obs
         return self._view(obs), rewards[:, car].astype(np.float32), done, infos
 

@@ -78,7 +78,7 @@ class PursuerVectorEnv(VectorEnv):
             which = self._done
             fresh = np.flatnonzero(which)
             self.game.reset_poses(sample_poses(self.config, self._rng, len(fresh)), fresh)
-            obs = self.game.observe()
+            obs[fresh] = self.game.observe(fresh)
             reward[which], term[which], trunc[which], code[which] = 0.0, False, False, 0
         self._done = term | trunc
         self._obs = obs
