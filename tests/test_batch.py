@@ -69,6 +69,20 @@ def test_mirrored_poses_equal_pymunks_bodies_bit_for_bit(kwargs):
     assert resets > 50  # restarted arenas were placed where the arrays say
 
 
+@pytest.mark.parametrize("turn_rate", [None, 4.0])  # Taylor series / np.cos of the half turns
+def test_headings_cos_sin_by_angle_addition_stay_exact(turn_rate):
+    kwargs = {} if turn_rate is None else {"pursuer_turn_rate": turn_rate, "evader_turn_rate": 4.0}
+    cfg = twocars.make_config(**kwargs)
+    rng = np.random.default_rng(4)
+    game = BatchGame(cfg, 40)
+    game.reset(rng=rng)
+    for _ in range(cfg.max_cycles):
+        game.step(rng.uniform(-1, 1, game.x.shape), max_cycles=10**6)
+        game.alive[:] = True  # keep every car turning, a whole game long
+    assert np.abs(game._cos - np.cos(game.heading)).max() < 1e-12
+    assert np.abs(game._sin - np.sin(game.heading)).max() < 1e-12
+
+
 @pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2}])
 def test_observing_some_arenas_gives_their_rows(kwargs):
     game = BatchGame(twocars.make_config(**kwargs), 12)

@@ -11,7 +11,9 @@ exactly the pairs touching after this step) -- no Python callback per contact.
 The poses are mirrored in numpy: pymunk integrates a kinematic body as ``p + v dt`` and
 ``angle + w dt``, and ``BatchGame`` applies the same float operations to the same numbers,
 so its arrays equal pymunk's bodies (``poses()`` reads them back; a test checks they agree
-bit for bit) without a read per step.
+bit for bit) without a read per step. The headings' cosines and sines are carried along by
+angle addition with the half turns' Taylor series (no np.cos per step; they stay within
+1e-14 of np.cos over a whole game, tested).
 
 The game is the single env's: the same Eqs 19-20 steering with exact arc integration, the
 same observation kernel (``twocars.observation.relative`` with ``xp=ARRAY``) and rewards
@@ -40,7 +42,7 @@ import pymunk.batch as pb
 
 from twocars.arena import EVADER, PURSUER, TARGET, _chipmunk, _sensor
 from twocars.config import GameConfig
-from twocars.observation import ARRAY, SIZE, rate_bound, relative, wrap_array
+from twocars.observation import ARRAY, index, rate_bound, relative, wrap_array
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
 from twocars.starts import Start, sample_poses
 
@@ -54,18 +56,8 @@ _set_position = pymunk.Body.position.fset  # without pymunk's cffi module: the p
 _set_angle = pymunk.Body.angle.fset
 
 
-_SERIES = 0.1  # rad: half turns up to this use the Taylor series below
-
-
-def _sinc_half(half: np.ndarray, series: bool) -> np.ndarray:
-    """sin(h)/h (1 at 0): the chord's length over the arc's. With ``series`` (all |h| <=
-    _SERIES) a Taylor series, exact to the last bit (the next term is < 3e-18) and 10x
-    cheaper than np.sin."""
-    if not series:
-        safe = np.where(half == 0.0, 1.0, half)
-        return np.where(half == 0.0, 1.0, np.sin(safe) / safe)
-    h2 = half * half
-    return 1.0 - h2 / 6.0 * (1.0 - h2 / 20.0 * (1.0 - h2 / 42.0 * (1.0 - h2 / 72.0)))
+_SERIES = 0.1  # rad: half turns up to this use the Taylor series of _half_turn
+_D, _TD, _EPS_DOT, _LOS_RATE = index("distance", "target_distance", "eps_dot", "los_rate")
 
 
 def keep_freed_memory() -> bool:
@@ -148,6 +140,11 @@ class BatchGame:
                 circle = pymunk.Circle(space.static_body, config.target_radius, (ox + tx, oy + ty))
                 space.add(_sensor(circle, TARGET))
         self.space = space
+        if _chipmunk is None:
+            self._handles, self._setters = self.bodies, (_set_position, _set_angle)
+        else:  # Chipmunk's own setters through pymunk's cffi module, as twocars.arena
+            self._handles = [body._body for body in self.bodies]
+            self._setters = (_chipmunk.cpBodySetPosition, _chipmunk.cpBodySetAngle)
         buf = pb.Buffer()
         pb.get_space_bodies(space, pb.BodyFields.BODY_ID, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).copy()  # also the static body's
@@ -182,6 +179,7 @@ class BatchGame:
         self._before: tuple[np.ndarray, np.ndarray | None] | None = None
         self._series = 0.5 * config.dt * self.max_turn.max() <= _SERIES
         self._speed = np.tile(self.speed, (n, 1))  # contiguous: the kernel's arrays all are
+        self._ox, self._oy = self.offset[:, :1].copy(), self.offset[:, 1:].copy()
         self._swap = np.arange(n * 2).reshape(n, 2)[:, ::-1].copy()  # 1v1: the other car
 
     # ---- state in and out ---------------------------------------------------------------
@@ -194,12 +192,8 @@ class BatchGame:
         px = self._px[which].ravel().tolist()
         py = self._py[which].ravel().tolist()
         angles = self.heading[which].ravel().tolist()
-        if _chipmunk is None:
-            handles = [self.bodies[k] for k in cars]
-            set_position, set_angle = _set_position, _set_angle
-        else:  # Chipmunk's own setters through pymunk's cffi module, as twocars.arena
-            handles = [self.bodies[k]._body for k in cars]
-            set_position, set_angle = _chipmunk.cpBodySetPosition, _chipmunk.cpBodySetAngle
+        handles = map(self._handles.__getitem__, cars)
+        set_position, set_angle = self._setters
         for handle, x, y, th in zip(handles, px, py, angles, strict=True):
             set_position(handle, (x, y))
             set_angle(handle, th)
@@ -238,8 +232,8 @@ class BatchGame:
         if len(which) == 0:
             return
         self.x[which], self.y[which], self.heading[which] = pose[..., 0], pose[..., 1], pose[..., 2]
-        self._px[which] = self.x[which] + self.offset[which, :1]
-        self._py[which] = self.y[which] + self.offset[which, 1:]
+        self._px[which] = self.x[which] + self._ox[which]
+        self._py[which] = self.y[which] + self._oy[which]
         self._cos[which], self._sin[which] = np.cos(pose[..., 2]), np.sin(pose[..., 2])
         self.turn[which] = 0.0
         self.alive[which] = True
@@ -247,9 +241,14 @@ class BatchGame:
         self._captures[which] = 0
         self._reached[which] = 0
         self._write_poses(which)
-        self._before = None
         if self.n_cars > 2:
             self._assign()
+            self._before = None
+        elif self._before is not None:  # the restarted arenas' distances only
+            d0, t0 = self._before
+            d0[which] = self._pair_distance(which)
+            if t0 is not None:
+                t0[which] = self._target_distance(which)
 
     def _assign(self) -> None:
         """Each pursuer chases its nearest live evader; each evader watches its nearest live
@@ -278,22 +277,7 @@ class BatchGame:
     def observe(self, which: np.ndarray | None = None) -> np.ndarray:
         """Every car's observation, shape (n, cars, SIZE), float32 (``twocars.observation``);
         with ``which`` (arena indices) only those arenas', (len(which), cars, SIZE)."""
-        rows: Any = slice(None) if which is None else np.asarray(which)
-        x, y, cos, sin = self.x[rows], self.y[rows], self._cos[rows], self._sin[rows]
-        heading, speed = wrap_array(self.heading[rows]), self._speed[rows]
-
-        def opp(values: np.ndarray) -> np.ndarray:
-            return self._opponents(values, rows)
-
-        values = relative(
-            x, y, heading, speed, self.turn[rows], opp(x), opp(y), opp(heading), opp(speed),
-            self.config.target, self._rate_max, self.config.car_radius, xp=ARRAY,
-            trig=(cos, sin, opp(cos), opp(sin)),
-        )  # fmt: skip
-        out = np.empty((*x.shape, SIZE), dtype=np.float32)
-        for k, v in enumerate(values):
-            out[..., k] = v
-        return out
+        return _pack(self._kernel(slice(None) if which is None else np.asarray(which)))
 
     # ---- one joint step of every arena --------------------------------------------------
     def step(self, steering: np.ndarray, max_cycles: int | None = None):
@@ -313,32 +297,33 @@ class BatchGame:
         d0, t0 = self._before
         dt = cfg.dt
         w = self.max_turn * np.clip(steering, -1.0, 1.0)  # Eqs 19-20
-        w[~playing] = 0.0
+        w *= playing  # cars out of the game stand still
         half = (0.5 * dt) * w
-        v = self.speed * _sinc_half(half, self._series)  # along the chord of the arc
-        v[~playing] = 0.0
-        chord = self.heading + half  # exact for a constant steering
-        cos_c, sin_c = np.cos(chord), np.sin(chord)
+        cos_h, sin_h, sinc = _half_turn(half, self._series)
+        v = self.speed * sinc  # along the chord of the arc: exact for a constant steering
+        v *= playing
+        # the chord's heading (mid-arc) and the new heading, by angle addition (no np.cos)
+        cos, sin = self._cos, self._sin
+        cos_c = cos * cos_h - sin * sin_h
+        sin_c = sin * cos_h + cos * sin_h
+        vx, vy = v * cos_c, v * sin_c
         rec = self._car_records
-        np.multiply(v, cos_c, out=rec[..., 0])
-        np.multiply(v, sin_c, out=rec[..., 1])
-        rec[..., 2] = w
+        rec[..., 0], rec[..., 1], rec[..., 2] = vx, vy, w
         pb.set_space_bodies(self.space, _VEL, self._set)
         self.space.step(dt)  # the physics: one space.step for every arena
         # pymunk's kinematic integration, mirrored: p + v dt, angle + w dt
-        self._px += rec[..., 0] * dt
-        self._py += rec[..., 1] * dt
-        self.x = self._px - self.offset[:, :1]
-        self.y = self._py - self.offset[:, 1:]
+        self._px += vx * dt
+        self._py += vy * dt
+        self.x = self._px - self._ox
+        self.y = self._py - self._oy
         self.heading += w * dt
-        # the new heading's cos and sin from the chord's (mid-arc) by angle addition
-        cos_h, sin_h = _cos_sin(half, self._series)
         self._cos = cos_c * cos_h - sin_c * sin_h
         self._sin = sin_c * cos_h + cos_c * sin_h
         self.turn = w
         self.steps += _any_car(playing)
+        values = self._kernel()  # after the move, before the contacts (only turn may change)
         # step rewards: Eqs 43-45 for pursuers, progress for evaders (the same opponents)
-        d1, t1 = self._pair_distance(), self._target_distance()
+        d1, t1 = values[_D], None if cfg.target is None else values[_TD][:, n_p:]
         rewards = np.empty(self.x.shape)
         rewards[:, :n_p] = reinforcement(
             d1[:, :n_p], (d1[:, :n_p] - d0[:, :n_p]) / dt, self._c, cfg.capture_radius,
@@ -346,46 +331,76 @@ class BatchGame:
         )  # fmt: skip
         change = None if t1 is None else t1 - t0  # type: ignore[operator]
         rewards[:, n_p:] = evader_progress(d1[:, n_p:] - d0[:, n_p:], change, cfg)
-        rewards[~playing] = 0.0
+        rewards = np.where(playing, rewards, 0.0)
         outcome = np.zeros(self.x.shape, dtype=np.int64)
-        self._resolve(playing, outcome, rewards)
-        live = self.alive
-        active = _any_car(playing)
-        no_evader = active & ~_any_car(live[:, n_p:])
-        no_pursuer = active & ~_any_car(live[:, :n_p]) & ~no_evader
-        if no_evader.any() or no_pursuer.any():
-            decided = np.where(
-                self._reached > 0, REACHED, np.where(self._captures > 0, CAPTURED, OPPONENTS_OUT)
-            )
-            end = live & (no_evader | no_pursuer)[:, None]
-            outcome = np.where(end & no_evader[:, None], decided[:, None], outcome)
-            outcome = np.where(end & no_pursuer[:, None], OPPONENTS_OUT, outcome)
-        else:
-            end = np.zeros(self.x.shape, dtype=bool)
-        limit = cfg.max_cycles if max_cycles is None else max_cycles
-        timed = (self.steps >= limit)[:, None] & live & ~end  # truncation, not termination
-        outcome[timed] = TIME_OUT
-        if cfg.target is None:  # surviving the classic game
-            rewards[:, n_p:] += np.where(timed[:, n_p:], cfg.capture_reward, 0.0)
-        self.alive &= ~(end | timed)
+        out = self._resolve(playing, outcome, rewards)
+        self._end(playing, outcome, rewards, max_cycles)
         terminated = playing & (outcome > 0) & (outcome != TIME_OUT)
         truncated = playing & (outcome == TIME_OUT)
         self._before = (d1, t1)  # the next step's, unless opponents change
-        if self.n_cars > 2:
+        if self.n_cars > 2:  # new opponents: observe them
             self._assign()
             self._before = None
-        return self.observe(), rewards, terminated, truncated, outcome
+            return self.observe(), rewards, terminated, truncated, outcome
+        if out is not None:  # a car put out of the game this step stops turning
+            eps_dot, los_rate = values[_EPS_DOT], values[_LOS_RATE]
+            values[_EPS_DOT] = np.where(out, np.clip(-los_rate, -self._rate_max, self._rate_max),
+                                        eps_dot)  # fmt: skip
+        return _pack(values), rewards, terminated, truncated, outcome
 
-    def _pair_distance(self) -> np.ndarray:
-        """Each car's distance to its current opponent, (n, cars)."""
-        opp = self._opponents
-        return np.sqrt((opp(self.x) - self.x) ** 2 + (opp(self.y) - self.y) ** 2)
+    def _end(
+        self, playing: np.ndarray, outcome: np.ndarray, rewards: np.ndarray, max_cycles: int | None
+    ) -> None:
+        """Games decided this step (no opponent left) and timed out: outcomes of the cars
+        still in them, and the game over for them."""
+        cfg, n_p, live = self.config, self.n_p, self.alive
+        active = _any_car(playing)
+        no_evader = active & ~_any_car(live[:, n_p:])
+        no_pursuer = active & ~_any_car(live[:, :n_p]) & ~no_evader
+        ended = np.flatnonzero(no_evader | no_pursuer)
+        if len(ended):  # few arenas per step: work on their rows only
+            decided = np.where(
+                self._reached[ended] > 0,
+                REACHED,
+                np.where(self._captures[ended] > 0, CAPTURED, OPPONENTS_OUT),
+            )
+            code = np.where(no_evader[ended], decided, OPPONENTS_OUT)[:, None]
+            outcome[ended] = np.where(live[ended], code, outcome[ended])
+            live[ended] = False
+        limit = cfg.max_cycles if max_cycles is None else max_cycles
+        late = np.flatnonzero(self.steps >= limit)
+        if len(late):  # truncation, not termination
+            timed = live[late]
+            outcome[late] = np.where(timed, TIME_OUT, outcome[late])
+            if cfg.target is None:  # surviving the classic game
+                rewards[late, n_p:] += np.where(timed[:, n_p:], cfg.capture_reward, 0.0)
+            live[late] = False
 
-    def _target_distance(self) -> np.ndarray | None:
+    def _kernel(self, rows: Any = slice(None)) -> tuple[np.ndarray, ...]:
+        """The observation kernel's entries (float64, (arenas, cars) each) of ``rows``."""
+        x, y, cos, sin = self.x[rows], self.y[rows], self._cos[rows], self._sin[rows]
+        heading, speed = wrap_array(self.heading[rows]), self._speed[rows]
+
+        def opp(values: np.ndarray) -> np.ndarray:
+            return self._opponents(values, rows)
+
+        return list(relative(
+            x, y, heading, speed, self.turn[rows], opp(x), opp(y), opp(heading), opp(speed),
+            self.config.target, self._rate_max, self.config.car_radius, xp=ARRAY,
+            trig=(cos, sin, opp(cos), opp(sin)),
+        ))  # fmt: skip
+
+    def _pair_distance(self, rows: Any = slice(None)) -> np.ndarray:
+        """Each car's distance to its current opponent, (arenas, cars)."""
+        x, y = self.x[rows], self.y[rows]
+        ox, oy = self._opponents(x, rows), self._opponents(y, rows)
+        return np.sqrt((ox - x) ** 2 + (oy - y) ** 2)
+
+    def _target_distance(self, rows: Any = slice(None)) -> np.ndarray | None:
         if self.config.target is None:
             return None
         tx, ty = self.config.target
-        ex, ey = self.x[:, self.n_p :], self.y[:, self.n_p :]
+        ex, ey = self.x[rows, self.n_p :], self.y[rows, self.n_p :]
         return np.sqrt((tx - ex) ** 2 + (ty - ey) ** 2)
 
     def _contacts(self) -> np.ndarray:
@@ -398,9 +413,12 @@ class BatchGame:
         cars = self._car_of[np.searchsorted(self._ids, ids)].reshape(-1, 2)
         return np.sort(cars, axis=1)[:, ::-1]  # the larger index first: (evader, other)
 
-    def _resolve(self, playing: np.ndarray, outcome: np.ndarray, rewards: np.ndarray) -> None:
-        """Contacts and walls: capture first, then the target, then the walls."""
-        cfg, n_p = self.config, self.n_p
+    def _resolve(
+        self, playing: np.ndarray, outcome: np.ndarray, rewards: np.ndarray
+    ) -> np.ndarray | None:
+        """Contacts and walls: capture first, then the target, then the walls. Returns the
+        mask of the cars put out of the game (None if none), which stop."""
+        cfg, n_p, c = self.config, self.n_p, self.n_cars
         pairs = self._contacts()
         flat_playing = playing.reshape(-1)
         ev, other = pairs[:, 0], pairs[:, 1]
@@ -408,36 +426,36 @@ class BatchGame:
         ev, other = ev[ok], other[ok]
         out = np.zeros(self.x.shape, dtype=bool)
         flat_out = out.reshape(-1)
-        caught = ev[other >= 0]  # pursuer-evader pairs (the filters allow no other car pair)
-        if len(caught):
-            flat_out[caught] = True
-            captured = out.copy()
-            count = np.bincount(np.unique(caught) // self.n_cars, minlength=self.n)
-            outcome[captured] = CAPTURED
-            rewards[captured] -= cfg.capture_reward
-            rewards[:, :n_p] += np.where(playing[:, :n_p], cfg.capture_reward, 0.0) * count[:, None]
-            self._captures += count
-        home = ev[other < 0]
-        home = home[~flat_out[home]]
-        if len(home):
-            reached = np.zeros(self.x.shape, dtype=bool)
-            reached.reshape(-1)[home] = True
-            out |= reached
-            count = np.bincount(np.unique(home) // self.n_cars, minlength=self.n)
-            outcome[reached] = REACHED
-            rewards[reached] -= cfg.loss_reward
-            rewards[:, :n_p] += np.where(playing[:, :n_p], cfg.loss_reward, 0.0) * count[:, None]
-            self._reached += count
+        flat_out[ev[other >= 0]] = True  # pursuer-evader pairs (no other car pair touches)
+        caught = np.flatnonzero(flat_out)  # each evader once, however many pursuers touch it
+        home = ev[other < 0]  # on its arena's one target: each evader at most once
+        home = home[~flat_out[home]]  # not captured
+        flat_out[home] = True
+        flat_outcome, flat_rewards = outcome.reshape(-1), rewards.reshape(-1)
+        for cars, code, reward, tally in (
+            (caught, CAPTURED, cfg.capture_reward, self._captures),
+            (home, REACHED, cfg.loss_reward, self._reached),
+        ):
+            if len(cars):  # the evader loses the reward, every playing pursuer gains it
+                flat_outcome[cars] = code
+                flat_rewards[cars] -= reward
+                count = np.bincount(cars // c, minlength=self.n)
+                arenas = np.flatnonzero(count)
+                gain = np.where(playing[arenas, :n_p], reward, 0.0) * count[arenas, None]
+                rewards[arenas, :n_p] += gain
+                tally[arenas] += count[arenas]
         x0, y0, x1, y1 = self._bounds
         x, y = self.x, self.y
-        left = playing & ~out & ((x < x0) | (x > x1) | (y < y0) | (y > y1))
-        if left.any():
-            out |= left
-            outcome[left] = LEFT
-            rewards[left] += cfg.loss_reward
-        if out.any():  # out of the game, like twocars.arena.Arena.remove
-            self.alive &= ~out
-            self.turn = np.where(out, 0.0, self.turn)
+        left = np.flatnonzero(playing & ~out & ((x < x0) | (x > x1) | (y < y0) | (y > y1)))
+        if len(left):
+            flat_outcome[left] = LEFT
+            flat_rewards[left] += cfg.loss_reward
+            flat_out[left] = True
+        if not (len(caught) or len(home) or len(left)):
+            return None
+        self.alive &= ~out  # out of the game, like Arena.remove
+        self.turn[out] = 0.0
+        return out
 
 
 def start_poses(config: GameConfig, starts: list[Start]) -> np.ndarray:
@@ -447,13 +465,23 @@ def start_poses(config: GameConfig, starts: list[Start]) -> np.ndarray:
     return pose.reshape(len(starts), len(names), 3)
 
 
-def _cos_sin(half: np.ndarray, series: bool) -> tuple[np.ndarray, np.ndarray]:
-    """cos(h), sin(h) of the half turn (Taylor series with ``series``, as ``_sinc_half``)."""
+def _half_turn(half: np.ndarray, series: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """cos(h), sin(h) and sin(h)/h (1 at 0) of the half turns h: with ``series`` (all |h| <=
+    _SERIES) Taylor series whose first omitted terms (< 3e-17) are under half an ulp of 1,
+    10x cheaper than np.cos and np.sin."""
     if not series:
-        return np.cos(half), np.sin(half)
-    h2 = half * half
-    cos = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0 * (1.0 - h2 / 56.0)))
-    return cos, half * _sinc_half(half, True)
+        cos, sin = np.cos(half), np.sin(half)
+        safe = np.where(half == 0.0, 1.0, half)
+        return cos, sin, np.where(half == 0.0, 1.0, sin / safe)
+    h2 = half * half  # Horner, 1/k! as constants
+    sinc = 1.0 - h2 * (1 / 6 - h2 * (1 / 120 - h2 * (1 / 5040 - h2 * (1 / 362880))))
+    cos = 1.0 - h2 * (1 / 2 - h2 * (1 / 24 - h2 * (1 / 720 - h2 * (1 / 40320))))
+    return cos, half * sinc, sinc
+
+
+def _pack(values: list[np.ndarray]) -> np.ndarray:
+    """The kernel's entries as observations (arenas, cars, SIZE), float32."""
+    return np.stack(values, axis=-1, dtype=np.float32, casting="same_kind")
 
 
 def _any_car(mask: np.ndarray) -> np.ndarray:
