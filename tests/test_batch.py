@@ -100,8 +100,13 @@ def test_bad_steering_is_named():
     steering[1, 1] = np.nan
     with pytest.raises(ValueError, match="arena 1, evader_0"):
         game.step(steering)
+    steering[1, 1] = -np.inf
+    with pytest.raises(ValueError, match="arena 1, evader_0"):
+        game.step(steering)
     with pytest.raises(ValueError, match="shape"):
         game.step(np.zeros(3))
+    game.step(np.full((3, 2), 1e308))  # finite, however large (their sum overflows): clipped
+    assert np.array_equal(game.turn, game.max_turn * game.alive)
     with pytest.raises(ValueError, match="realism"):
         BatchGame(twocars.make_config("experiment"), 2)
 

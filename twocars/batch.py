@@ -1,12 +1,12 @@
 """Batched arenas: N independent games in one pymunk ``Space``, stepped as arrays.
 
-The arenas lie side by side on a grid, far enough apart that nothing of one can touch
-anything of another (and each car's shape filter touches only the other side and the
-target), in a spatial hash whose cells each hold one arena. Every step, the cars'
-velocities go in through ``pymunk.batch`` (one numpy buffer, no copy), pymunk moves the
-kinematic bodies and finds the contacts, and the contacts come out through
-``pymunk.batch.get_space_arbiters`` (collision persistence 1: the cached arbiters are
-exactly the pairs touching after this step) -- no Python callback per contact.
+The arenas lie side by side on a grid, far enough apart that no car of one can touch a car
+of another (and each car's shape filter touches only the other side), in a spatial hash
+whose cells each hold one arena. Every step, the cars' velocities go in through
+``pymunk.batch`` (one numpy buffer, no copy), pymunk moves the kinematic bodies and finds
+the cars' contacts, and the contacts come out through ``pymunk.batch.get_space_arbiters``
+(collision persistence 1: the cached arbiters are exactly the pairs touching after this
+step) -- no Python callback per contact.
 
 The poses are mirrored in numpy: pymunk integrates a kinematic body as ``p + v dt`` and
 ``angle + w dt``, and ``BatchGame`` applies the same float operations to the same numbers,
@@ -18,10 +18,14 @@ angle addition with the half turns' Taylor series (no np.cos per step; they stay
 The game is the single env's: the same Eqs 19-20 steering with exact arc integration, the
 same observation kernel (``twocars.observation.relative`` with ``xp=ARRAY``) and rewards
 (``twocars.rewards``), and the same order of events (capture, then the target, then the
-walls). The walls are the one rule tested as arrays: a car leaves when its centre crosses
-the arena's boundary, which is when its sensor disc would touch the single arena's wall
-segments (offset outward by the car radius). A test checks that batched games reproduce the
-single env's observations, rewards, terminations and outcomes.
+walls). The static geometry is tested as arrays, with Chipmunk's own rules on pymunk's own
+numbers: a car leaves when its centre crosses the arena's boundary, which is when its
+sensor disc would touch the single arena's wall segments (offset outward by the car
+radius); an evader is on the target when the squared distance of the centres is below
+``(car radius + target radius)**2``, Chipmunk's circle-circle test, on the mirrored
+positions. (In pymunk's static index the 4096 targets cost as much per step as all 8192
+cars' shapes: 0.4 ms of 0.87, measured.) A test checks that batched games reproduce the
+single env's observations, rewards, terminations and outcomes, target arrivals included.
 
 Cars whose game is over stand still (velocity 0) and their contacts are ignored until the
 arena is reset. ``BatchGame.step`` does not reset by itself; ``reset(mask=...)`` restarts
@@ -40,9 +44,9 @@ import numpy as np
 import pymunk
 import pymunk.batch as pb
 
-from twocars.arena import EVADER, PURSUER, TARGET, _chipmunk, _sensor
+from twocars.arena import EVADER, PURSUER, _chipmunk, _sensor
 from twocars.config import GameConfig
-from twocars.observation import ARRAY, index, rate_bound, relative, wrap_array
+from twocars.observation import ARRAY, index, rate_bound, relative
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
 from twocars.starts import Start, sample_poses
 
@@ -119,7 +123,7 @@ class BatchGame:
         spacing = max(x1 - x0, y1 - y0) + 2 * gap
         cols = math.ceil(math.sqrt(n))
         k = np.arange(n)
-        # each arena (and its target) in the middle of one hash cell
+        # each arena in the middle of one hash cell
         origin = np.stack([(k % cols) * spacing, (k // cols) * spacing], axis=1)
         self.offset = origin + np.array([gap - x0, gap - y0])  # arena -> space frame, (n, 2)
         space = pymunk.Space()
@@ -135,10 +139,6 @@ class BatchGame:
                 body.position = (ox + x0 + 1.0, oy + y0 + 1.0)
                 space.add(body, _sensor(pymunk.Circle(body, r), kind))
                 self.bodies.append(body)
-            if config.target is not None:
-                tx, ty = config.target
-                circle = pymunk.Circle(space.static_body, config.target_radius, (ox + tx, oy + ty))
-                space.add(_sensor(circle, TARGET))
         self.space = space
         if _chipmunk is None:
             self._handles, self._setters = self.bodies, (_set_position, _set_angle)
@@ -157,7 +157,7 @@ class BatchGame:
         self._car_records = self._records[: n * c].reshape(n, c, 3)
         self._set = pb.Buffer()
         self._set.set_float_buf(self._records)
-        order = np.argsort(ids)  # body id -> flat car index (-1: the static body, the target)
+        order = np.argsort(ids)  # body id -> flat car index (-1: the static body)
         self._ids, self._car_of = ids[order], np.where(order < n * c, order, -1)
         self._arbiters = pb.Buffer()
         self.x = np.zeros((n, c))
@@ -178,24 +178,34 @@ class BatchGame:
         self._bounds = (x0, y0, x1, y1)
         self._before: tuple[np.ndarray, np.ndarray | None] | None = None
         self._series = 0.5 * config.dt * self.max_turn.max() <= _SERIES
-        self._speed = np.tile(self.speed, (n, 1))  # contiguous: the kernel's arrays all are
+        # per-car constants as whole (n, cars) arrays: numpy broadcasts a (cars,) row slowly
+        self._speed, self._max_turn = np.tile(self.speed, (n, 1)), np.tile(self.max_turn, (n, 1))
+        self._pursuer = np.tile(np.arange(c) < n_p, (n, 1))
+        # every opponent is of the other side: its speed is the other side's
+        other = [config.evader_speed] * n_p + [config.pursuer_speed] * (c - n_p)
+        self._opp_speed = np.tile(np.array(other), (n, 1))
         self._ox, self._oy = self.offset[:, :1].copy(), self.offset[:, 1:].copy()
+        self._oxc, self._oyc = np.repeat(self._ox, c, axis=1), np.repeat(self._oy, c, axis=1)
+        if config.target is not None:  # the targets in the space's frame, as Chipmunk's
+            self._tx = self._oxc + config.target[0]
+            self._ty = self._oyc + config.target[1]
+            reach = config.car_radius + config.target_radius
+            self._reach2 = reach * reach
         self._swap = np.arange(n * 2).reshape(n, 2)[:, ::-1].copy()  # 1v1: the other car
 
     # ---- state in and out ---------------------------------------------------------------
-    def _write_poses(self, which: np.ndarray) -> None:
-        """Place the cars of arenas ``which`` at their poses of ``x``, ``y``, ``heading``,
-        body by body (a reset restarts a few arenas per step: cheaper than a batched pass
-        over every body)."""
-        c = self.n_cars
-        cars = (which[:, None] * c + np.arange(c)).ravel().tolist()
-        px = self._px[which].ravel().tolist()
-        py = self._py[which].ravel().tolist()
-        angles = self.heading[which].ravel().tolist()
+    def _write_poses(
+        self, which: np.ndarray, px: np.ndarray, py: np.ndarray, heading: np.ndarray
+    ) -> None:
+        """Place the cars of arenas ``which`` at ``px``, ``py`` (the space's frame),
+        ``heading``, each (k, cars), body by body (a reset restarts a few arenas per step:
+        cheaper than a batched pass over every body)."""
+        cars = (which[:, None] * self.n_cars + np.arange(self.n_cars)).ravel().tolist()
         handles = map(self._handles.__getitem__, cars)
         set_position, set_angle = self._setters
-        for handle, x, y, th in zip(handles, px, py, angles, strict=True):
-            set_position(handle, (x, y))
+        points = zip(px.ravel().tolist(), py.ravel().tolist(), strict=True)
+        for handle, point, th in zip(handles, points, heading.ravel().tolist(), strict=True):
+            set_position(handle, point)
             set_angle(handle, th)
 
     def poses(self) -> np.ndarray:
@@ -231,16 +241,17 @@ class BatchGame:
         heading in the arena frame."""
         if len(which) == 0:
             return
-        self.x[which], self.y[which], self.heading[which] = pose[..., 0], pose[..., 1], pose[..., 2]
-        self._px[which] = self.x[which] + self._ox[which]
-        self._py[which] = self.y[which] + self._oy[which]
-        self._cos[which], self._sin[which] = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+        x, y, heading = pose[..., 0], pose[..., 1], pose[..., 2]
+        px, py = x + self._ox[which], y + self._oy[which]
+        self.x[which], self.y[which], self.heading[which] = x, y, heading
+        self._px[which], self._py[which] = px, py
+        self._cos[which], self._sin[which] = np.cos(heading), np.sin(heading)
         self.turn[which] = 0.0
         self.alive[which] = True
         self.steps[which] = 0
         self._captures[which] = 0
         self._reached[which] = 0
-        self._write_poses(which)
+        self._write_poses(which, px, py, heading)
         if self.n_cars > 2:
             self._assign()
             self._before = None
@@ -284,11 +295,11 @@ class BatchGame:
         """Move every live car (``steering`` of shape (n, cars), clipped to [-1, 1]; NaN is an
         error) for one dt. Returns (obs, rewards, terminated, truncated, outcome) arrays of
         shape (n, cars); ``outcome`` codes are ``OUTCOMES`` (0: still playing)."""
-        cfg, n_p = self.config, self.n_p
+        cfg = self.config
         steering = np.asarray(steering, dtype=np.float64)
         if steering.shape != self.x.shape:
             raise ValueError(f"steering must have shape {self.x.shape}, got {steering.shape}")
-        if not np.isfinite(steering).all():
+        if not math.isfinite(steering.sum()) and not np.isfinite(steering).all():
             bad = np.argwhere(~np.isfinite(steering))[0]
             raise ValueError(f"steering of arena {bad[0]}, {cfg.agents[bad[1]]} is not finite")
         playing = self.alive.copy()
@@ -296,11 +307,11 @@ class BatchGame:
             self._before = (self._pair_distance(), self._target_distance())
         d0, t0 = self._before
         dt = cfg.dt
-        w = self.max_turn * np.clip(steering, -1.0, 1.0)  # Eqs 19-20
+        w = self._max_turn * np.clip(steering, -1.0, 1.0)  # Eqs 19-20
         w *= playing  # cars out of the game stand still
         half = (0.5 * dt) * w
         cos_h, sin_h, sinc = _half_turn(half, self._series)
-        v = self.speed * sinc  # along the chord of the arc: exact for a constant steering
+        v = self._speed * sinc  # along the chord of the arc: exact for a constant steering
         v *= playing
         # the chord's heading (mid-arc) and the new heading, by angle addition (no np.cos)
         cos, sin = self._cos, self._sin
@@ -314,8 +325,8 @@ class BatchGame:
         # pymunk's kinematic integration, mirrored: p + v dt, angle + w dt
         self._px += vx * dt
         self._py += vy * dt
-        self.x = self._px - self._ox
-        self.y = self._py - self._oy
+        self.x = self._px - self._oxc
+        self.y = self._py - self._oyc
         self.heading += w * dt
         self._cos = cos_c * cos_h - sin_c * sin_h
         self._sin = sin_c * cos_h + cos_c * sin_h
@@ -323,15 +334,12 @@ class BatchGame:
         self.steps += _any_car(playing)
         values = self._kernel()  # after the move, before the contacts (only turn may change)
         # step rewards: Eqs 43-45 for pursuers, progress for evaders (the same opponents)
-        d1, t1 = values[_D], None if cfg.target is None else values[_TD][:, n_p:]
-        rewards = np.empty(self.x.shape)
-        rewards[:, :n_p] = reinforcement(
-            d1[:, :n_p], (d1[:, :n_p] - d0[:, :n_p]) / dt, self._c, cfg.capture_radius,
-            self._far, xp=np,
-        )  # fmt: skip
-        change = None if t1 is None else t1 - t0  # type: ignore[operator]
-        rewards[:, n_p:] = evader_progress(d1[:, n_p:] - d0[:, n_p:], change, cfg)
-        rewards = np.where(playing, rewards, 0.0)
+        # (computed for every car, kept for each side: whole arrays are cheaper than columns)
+        d1, t1 = values[_D], None if cfg.target is None else values[_TD]
+        change = d1 - d0
+        pursuer = reinforcement(d1, change / dt, self._c, cfg.capture_radius, self._far, xp=np)
+        evader = evader_progress(change, None if t1 is None else t1 - t0, cfg)
+        rewards = np.where(playing, np.where(self._pursuer, pursuer, evader), 0.0)
         outcome = np.zeros(self.x.shape, dtype=np.int64)
         out = self._resolve(playing, outcome, rewards)
         self._end(playing, outcome, rewards, max_cycles)
@@ -376,18 +384,19 @@ class BatchGame:
                 rewards[late, n_p:] += np.where(timed[:, n_p:], cfg.capture_reward, 0.0)
             live[late] = False
 
-    def _kernel(self, rows: Any = slice(None)) -> tuple[np.ndarray, ...]:
-        """The observation kernel's entries (float64, (arenas, cars) each) of ``rows``."""
-        x, y, cos, sin = self.x[rows], self.y[rows], self._cos[rows], self._sin[rows]
-        heading, speed = wrap_array(self.heading[rows]), self._speed[rows]
+    def _kernel(self, rows: Any = slice(None)) -> list[np.ndarray]:
+        """The observation kernel's entries (float64, (arenas, cars) each) of ``rows``. The
+        headings go in unwrapped (the kernel wraps every angle it returns)."""
+        x, y, heading = self.x[rows], self.y[rows], self.heading[rows]
+        cos, sin = self._cos[rows], self._sin[rows]
 
         def opp(values: np.ndarray) -> np.ndarray:
             return self._opponents(values, rows)
 
         return list(relative(
-            x, y, heading, speed, self.turn[rows], opp(x), opp(y), opp(heading), opp(speed),
-            self.config.target, self._rate_max, self.config.car_radius, xp=ARRAY,
-            trig=(cos, sin, opp(cos), opp(sin)),
+            x, y, heading, self._speed[rows], self.turn[rows], opp(x), opp(y), opp(heading),
+            self._opp_speed[rows], self.config.target, self._rate_max, self.config.car_radius,
+            xp=ARRAY, trig=(cos, sin, opp(cos), opp(sin)),
         ))  # fmt: skip
 
     def _pair_distance(self, rows: Any = slice(None)) -> np.ndarray:
@@ -400,18 +409,26 @@ class BatchGame:
         if self.config.target is None:
             return None
         tx, ty = self.config.target
-        ex, ey = self.x[rows, self.n_p :], self.y[rows, self.n_p :]
-        return np.sqrt((tx - ex) ** 2 + (ty - ey) ** 2)
+        x, y = self.x[rows], self.y[rows]
+        return np.sqrt((tx - x) ** 2 + (ty - y) ** 2)
 
     def _contacts(self) -> np.ndarray:
-        """This step's contacts from pymunk's arbiters: (car, car) pairs and (car, -1) for a
-        car on its target, as flat car indices (arena * cars + car)."""
+        """This step's car contacts from pymunk's arbiters, (evader, pursuer) pairs of flat car
+        indices (arena * cars + car)."""
         buf = self._arbiters
         buf.clear()
         pb.get_space_arbiters(self.space, _PAIRS, buf)
         ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
         cars = self._car_of[np.searchsorted(self._ids, ids)].reshape(-1, 2)
-        return np.sort(cars, axis=1)[:, ::-1]  # the larger index first: (evader, other)
+        return np.sort(cars, axis=1)[:, ::-1]  # the larger index first: the evader
+
+    def _on_target(self, playing: np.ndarray) -> np.ndarray:
+        """Flat indices of the playing evaders on their target after this step: Chipmunk's
+        circle-circle test (squared distance of the centres below the squared sum of the
+        radii) on pymunk's positions."""
+        dx = self._px - self._tx
+        dy = self._py - self._ty
+        return np.flatnonzero((dx * dx + dy * dy < self._reach2) & playing & ~self._pursuer)
 
     def _resolve(
         self, playing: np.ndarray, outcome: np.ndarray, rewards: np.ndarray
@@ -421,16 +438,17 @@ class BatchGame:
         cfg, n_p, c = self.config, self.n_p, self.n_cars
         pairs = self._contacts()
         flat_playing = playing.reshape(-1)
-        ev, other = pairs[:, 0], pairs[:, 1]
-        ok = flat_playing[ev] & ((other < 0) | flat_playing[np.maximum(other, 0)])
-        ev, other = ev[ok], other[ok]
+        pairs = pairs[flat_playing[pairs[:, 0]] & flat_playing[pairs[:, 1]]]
         out = np.zeros(self.x.shape, dtype=bool)
         flat_out = out.reshape(-1)
-        flat_out[ev[other >= 0]] = True  # pursuer-evader pairs (no other car pair touches)
+        flat_out[pairs[:, 0]] = True  # pursuer-evader pairs (no other car pair touches)
         caught = np.flatnonzero(flat_out)  # each evader once, however many pursuers touch it
-        home = ev[other < 0]  # on its arena's one target: each evader at most once
-        home = home[~flat_out[home]]  # not captured
-        flat_out[home] = True
+        if cfg.target is None:
+            home = caught[:0]
+        else:
+            home = self._on_target(playing)
+            home = home[~flat_out[home]]  # not captured
+            flat_out[home] = True
         flat_outcome, flat_rewards = outcome.reshape(-1), rewards.reshape(-1)
         for cars, code, reward, tally in (
             (caught, CAPTURED, cfg.capture_reward, self._captures),
@@ -439,11 +457,13 @@ class BatchGame:
             if len(cars):  # the evader loses the reward, every playing pursuer gains it
                 flat_outcome[cars] = code
                 flat_rewards[cars] -= reward
-                count = np.bincount(cars // c, minlength=self.n)
-                arenas = np.flatnonzero(count)
-                gain = np.where(playing[arenas, :n_p], reward, 0.0) * count[arenas, None]
+                arenas = cars // c  # one evader: each arena at most once
+                count = np.ones(len(cars), dtype=np.int64)
+                if c - n_p > 1:
+                    arenas, count = np.unique(arenas, return_counts=True)
+                gain = np.where(playing[arenas, :n_p], reward, 0.0) * count[:, None]
                 rewards[arenas, :n_p] += gain
-                tally[arenas] += count[arenas]
+                tally[arenas] += count
         x0, y0, x1, y1 = self._bounds
         x, y = self.x, self.y
         left = np.flatnonzero(playing & ~out & ((x < x0) | (x > x1) | (y < y0) | (y > y1)))
