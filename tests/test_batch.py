@@ -105,7 +105,7 @@ def test_bad_steering_is_named():
         game.step(steering)
     with pytest.raises(ValueError, match="shape"):
         game.step(np.zeros(3))
-    game.step(np.full((3, 2), 1e308))  # finite, however large (their sum overflows): clipped
+    game.step(np.full((3, 2), 1e308))  # finite, however large: clipped
     assert np.array_equal(game.turn, game.max_turn * game.alive)
     with pytest.raises(ValueError, match="realism"):
         BatchGame(twocars.make_config("experiment"), 2)

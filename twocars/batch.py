@@ -299,7 +299,7 @@ class BatchGame:
         steering = np.asarray(steering, dtype=np.float64)
         if steering.shape != self.x.shape:
             raise ValueError(f"steering must have shape {self.x.shape}, got {steering.shape}")
-        if not math.isfinite(steering.sum()) and not np.isfinite(steering).all():
+        if not np.isfinite(steering).all():
             bad = np.argwhere(~np.isfinite(steering))[0]
             raise ValueError(f"steering of arena {bad[0]}, {cfg.agents[bad[1]]} is not finite")
         playing = self.alive.copy()
@@ -350,10 +350,9 @@ class BatchGame:
             self._assign()
             self._before = None
             return self.observe(), rewards, terminated, truncated, outcome
-        if out is not None:  # a car put out of the game this step stops turning
-            eps_dot, los_rate = values[_EPS_DOT], values[_LOS_RATE]
-            values[_EPS_DOT] = np.where(out, np.clip(-los_rate, -self._rate_max, self._rate_max),
-                                        eps_dot)  # fmt: skip
+        if len(out):  # a car put out of the game this step stops turning
+            eps_dot, los_rate = values[_EPS_DOT].reshape(-1), values[_LOS_RATE].reshape(-1)
+            eps_dot[out] = np.clip(-los_rate[out], -self._rate_max, self._rate_max)
         return _pack(values), rewards, terminated, truncated, outcome
 
     def _end(
@@ -430,11 +429,9 @@ class BatchGame:
         dy = self._py - self._ty
         return np.flatnonzero((dx * dx + dy * dy < self._reach2) & playing & ~self._pursuer)
 
-    def _resolve(
-        self, playing: np.ndarray, outcome: np.ndarray, rewards: np.ndarray
-    ) -> np.ndarray | None:
+    def _resolve(self, playing: np.ndarray, outcome: np.ndarray, rewards: np.ndarray) -> np.ndarray:
         """Contacts and walls: capture first, then the target, then the walls. Returns the
-        mask of the cars put out of the game (None if none), which stop."""
+        flat indices of the cars put out of the game, which stop."""
         cfg, n_p, c = self.config, self.n_p, self.n_cars
         pairs = self._contacts()
         flat_playing = playing.reshape(-1)
@@ -471,11 +468,10 @@ class BatchGame:
             flat_outcome[left] = LEFT
             flat_rewards[left] += cfg.loss_reward
             flat_out[left] = True
-        if not (len(caught) or len(home) or len(left)):
-            return None
-        self.alive &= ~out  # out of the game, like Arena.remove
-        self.turn[out] = 0.0
-        return out
+        cars = np.concatenate([caught, home, left])
+        self.alive.reshape(-1)[cars] = False  # out of the game, like Arena.remove
+        self.turn.reshape(-1)[cars] = 0.0
+        return cars
 
 
 def start_poses(config: GameConfig, starts: list[Start]) -> np.ndarray:
