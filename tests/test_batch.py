@@ -184,6 +184,7 @@ def test_array_versions_of_the_scripted_laws_match():
     obs = np.zeros((3000, 14), np.float32)
     obs[:, 10], obs[:, 11] = rng.uniform(11, 223, 3000), rng.uniform(25, 202, 3000)
     obs[:, 12], obs[:, 0] = rng.uniform(-3.14, 3.14, 3000), rng.uniform(-3.1, 3.1, 3000)
+    obs[::10, 12] = rng.choice([0.0, np.pi / 2, -np.pi / 2, np.pi], 300)  # axis-aligned headings
     for law in (
         seek_target(twocars.make_config()),
         pure_pursuit(twocars.make_config()),
