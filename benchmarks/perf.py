@@ -7,8 +7,9 @@ Both envs are stepped with random actions drawn beforehand (so the timing is the
 the sampler's), resetting whenever a game ends; each figure is the median of ``--repeats``
 runs, measured in the same process, and the ratio compares the medians. MPE2's game is
 ``simple_tag_v3`` with one adversary, one good agent and no obstacles, continuous actions.
-``--batch N`` also times N batched arenas (and VMAS's ``simple_tag`` 1v1 with N envs on one
-CPU thread, when vmas is installed); ``--evaluate N`` the evaluation of agents on N starts.
+``--batch N`` also times N batched arenas, pymunk's share of their step alone (the ceiling
+the physics sets), and VMAS's ``simple_tag`` 1v1 with N envs on one CPU thread when vmas is
+installed; ``--evaluate N`` the evaluation of agents on N starts.
 """
 
 from __future__ import annotations
@@ -79,10 +80,15 @@ def measure(steps: int, repeats: int) -> dict[str, Any]:
     return result
 
 
-def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> float:
+def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> tuple[float, float]:
     """Env-steps per second of ``n`` batched arenas (``twocars.batch``) stepped with random
     actions, observations and rewards included, finished arenas restarted (in the timing)
-    from a pool of starts drawn beforehand."""
+    from a pool of starts drawn beforehand; and, for reference, pymunk's part alone (the
+    velocities set and ``space.step``, repeated on the same space afterwards with the cars
+    at rest: a lower bound, its cache undisturbed by the rest of the step) in seconds per
+    step."""
+    import pymunk.batch as pb
+
     from twocars.batch import BatchGame
     from twocars.starts import sample_poses
 
@@ -97,7 +103,14 @@ def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> float:
         game.step(actions[k % 8])
         done = np.flatnonzero(game.over())
         game.reset_poses(pool[(k + np.arange(len(done))) % 256], done)
-    return n * steps / (time.perf_counter() - start)
+    rate = n * steps / (time.perf_counter() - start)
+    fields = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
+    game._car_records[:] = 0.0  # the cars stay in their arenas (the work is the same)
+    start = time.perf_counter()
+    for _ in range(steps):
+        pb.set_space_bodies(game.space, fields, game._set)
+        game.space.step(cfg.dt)
+    return rate, (time.perf_counter() - start) / steps
 
 
 def vmas_steps_per_second(n: int, steps: int) -> float | None:
@@ -168,16 +181,23 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print("mpe2 not installed (pip install 'twocars[peers]'): no ratio")
     if args.batch:
         batch_steps = max(200, args.steps // args.batch)
-        runs = [
+        timed = [
             batched_steps_per_second(args.batch, batch_steps, seed=r) for r in range(args.repeats)
         ]
+        runs = [rate for rate, _ in timed]
+        physics = statistics.median(seconds for _, seconds in timed)
         result["batched"] = {
             "arenas": args.batch,
             "median_steps_per_s": statistics.median(runs),
             "runs": runs,
+            "pymunk_step_s": physics,
         }
         print(
             f"{'batched':>18}: {result['batched']['median_steps_per_s']:>10,.0f} env-steps/s at {args.batch} arenas"
+        )
+        print(
+            f"{'pymunk alone':>18}: {physics * 1e6:>10,.0f} us per step of the {args.batch}"
+            f" arenas (at most {args.batch / physics:,.0f} env-steps/s)"
         )
         vmas = vmas_steps_per_second(args.batch, batch_steps)
         if vmas is not None:

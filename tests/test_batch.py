@@ -83,6 +83,40 @@ def test_headings_cos_sin_by_angle_addition_stay_exact(turn_rate):
     assert np.abs(game._sin - np.sin(game.heading)).max() < 1e-12
 
 
+def test_target_test_agrees_with_pymunks_circle_contact_at_the_boundary():
+    import pymunk
+
+    cfg = twocars.make_config(n_pursuers=2)
+    game = BatchGame(cfg, 600)
+    rng = np.random.default_rng(7)
+    reach = cfg.car_radius + cfg.target_radius
+    # evaders within a few ulps of touching the target, and a few clearly in or out
+    angle = rng.uniform(0, 2 * np.pi, game.x.shape)
+    gap = reach * (1 + rng.choice([-1e-15, 0.0, 1e-15, -0.1, 0.1], game.x.shape))
+    game._px = game._tx + gap * np.cos(angle)
+    game._py = game._ty + gap * np.sin(angle)
+    playing = np.ones(game.x.shape, dtype=bool)
+    playing[::7, 2] = False  # out of the game: never on the target
+    ours = set(game._on_target(playing).tolist())
+    space = pymunk.Space()  # pymunk's own verdict, as the single env's target contact
+    body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+    car = pymunk.Circle(body, cfg.car_radius)
+    expected, near = set(), 0
+    for a in range(game.n):
+        for i in range(game.n_p, game.n_cars):
+            target = (game._tx[a, i], game._ty[a, i])
+            disc = pymunk.Circle(space.static_body, cfg.target_radius, target)
+            space.add(disc)
+            body.position = (game._px[a, i], game._py[a, i])
+            car.cache_bb()
+            touching = bool(space.shape_query(car))
+            space.remove(disc)
+            near += abs(gap[a, i] - reach) < 1e-12
+            if touching and playing[a, i]:
+                expected.add(a * game.n_cars + i)
+    assert ours == expected and near > 300 and 0 < len(expected) < game.n
+
+
 @pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2}])
 def test_observing_some_arenas_gives_their_rows(kwargs):
     game = BatchGame(twocars.make_config(**kwargs), 12)

@@ -101,7 +101,7 @@ def test_perf_benchmark_measures_both_envs(tmp_path):
     if "mpe2_simple_tag" in result["median_steps_per_s"]:
         assert result["ratio_vs_mpe2"] > 0
     assert result["batched"]["arenas"] == 32 and len(result["batched"]["runs"]) == 2
-    assert result["batched"]["median_steps_per_s"] > 0
+    assert result["batched"]["median_steps_per_s"] > 0 and result["batched"]["pymunk_step_s"] > 0
     if "vmas_steps_per_s" in result["batched"]:
         assert result["batched"]["ratio_vs_vmas"] > 0
     assert set(result["evaluation_s"]) == set(perf.EVALUATED)
