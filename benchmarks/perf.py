@@ -80,10 +80,14 @@ def measure(steps: int, repeats: int) -> dict[str, Any]:
     return result
 
 
+WARMUP = 20
+"""Untimed steps before each batched run (and VMAS's)."""
+
+
 def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> tuple[float, float]:
     """Env-steps per second of ``n`` batched arenas (``twocars.batch``) stepped with random
     actions, observations and rewards included, finished arenas restarted (in the timing)
-    from a pool of starts drawn beforehand; and, for reference, pymunk's part alone (the
+    from a pool of starts drawn beforehand, after ``WARMUP`` untimed steps; and, for reference, pymunk's part alone (the
     velocities set and ``space.step``, repeated on the same space afterwards with the cars
     at rest: a lower bound, its cache undisturbed by the rest of the step) in seconds per
     step."""
@@ -98,11 +102,16 @@ def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> tuple[float, 
     game = BatchGame(cfg, n)
     game.reset_poses(pool[np.arange(n) % 256], np.arange(n))
     actions = rng.uniform(-1.0, 1.0, (8, n, game.n_cars))
+
+    def play(first: int, count: int) -> None:
+        for k in range(first, first + count):
+            game.step(actions[k % 8])
+            done = np.flatnonzero(game.over())
+            game.reset_poses(pool[(k + np.arange(len(done))) % 256], done)
+
+    play(0, WARMUP)  # untimed: the first steps fault in the step's fresh memory
     start = time.perf_counter()
-    for k in range(steps):
-        game.step(actions[k % 8])
-        done = np.flatnonzero(game.over())
-        game.reset_poses(pool[(k + np.arange(len(done))) % 256], done)
+    play(WARMUP, steps)
     rate = n * steps / (time.perf_counter() - start)
     fields = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
     game._car_records[:] = 0.0  # the cars stay in their arenas (the work is the same)
@@ -125,6 +134,8 @@ def vmas_steps_per_second(n: int, steps: int) -> float | None:
     env = vmas.make_env("simple_tag", num_envs=n, device="cpu", continuous_actions=True,
                         num_good_agents=1, num_adversaries=1, num_landmarks=0)  # fmt: skip
     env.reset()
+    for _ in range(WARMUP):
+        env.step([torch.rand(n, 2) * 2 - 1 for _ in env.agents])
     start = time.perf_counter()
     for _ in range(steps):
         env.step([torch.rand(n, 2) * 2 - 1 for _ in env.agents])
