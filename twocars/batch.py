@@ -342,7 +342,7 @@ class BatchGame:
         rewards = np.where(playing, np.where(self._pursuer, pursuer, evader), 0.0)
         outcome = np.zeros(self.x.shape, dtype=np.int64)
         out = self._resolve(playing, outcome, rewards)
-        self._end(playing, outcome, rewards, max_cycles)
+        self._end(out, outcome, rewards, max_cycles)
         terminated = playing & (outcome > 0) & (outcome != TIME_OUT)
         truncated = playing & (outcome == TIME_OUT)
         self._before = (d1, t1)  # the next step's, unless opponents change
@@ -356,22 +356,23 @@ class BatchGame:
         return _pack(values), rewards, terminated, truncated, outcome
 
     def _end(
-        self, playing: np.ndarray, outcome: np.ndarray, rewards: np.ndarray, max_cycles: int | None
+        self, out: np.ndarray, outcome: np.ndarray, rewards: np.ndarray, max_cycles: int | None
     ) -> None:
-        """Games decided this step (no opponent left) and timed out: outcomes of the cars
-        still in them, and the game over for them."""
+        """Games decided this step (no opponent left: only where a car went ``out``, flat
+        indices) and timed out: outcomes of the cars still in them, and the game over."""
         cfg, n_p, live = self.config, self.n_p, self.alive
-        active = _any_car(playing)
-        no_evader = active & ~_any_car(live[:, n_p:])
-        no_pursuer = active & ~_any_car(live[:, :n_p]) & ~no_evader
-        ended = np.flatnonzero(no_evader | no_pursuer)
-        if len(ended):  # few arenas per step: work on their rows only
+        if len(out):  # few arenas per step: work on their rows only
+            rows = np.unique(out // self.n_cars)
+            no_evader = ~_any_car(live[rows, n_p:])
+            no_pursuer = ~_any_car(live[rows, :n_p]) & ~no_evader
+            over = no_evader | no_pursuer
+            ended, no_evader = rows[over], no_evader[over]
             decided = np.where(
                 self._reached[ended] > 0,
                 REACHED,
                 np.where(self._captures[ended] > 0, CAPTURED, OPPONENTS_OUT),
             )
-            code = np.where(no_evader[ended], decided, OPPONENTS_OUT)[:, None]
+            code = np.where(no_evader, decided, OPPONENTS_OUT)[:, None]
             outcome[ended] = np.where(live[ended], code, outcome[ended])
             live[ended] = False
         limit = cfg.max_cycles if max_cycles is None else max_cycles
