@@ -16,8 +16,9 @@ angle addition with the half turns' Taylor series (no np.cos per step; they stay
 1e-14 of np.cos over a whole game, tested).
 
 The game is the single env's: the same Eqs 19-20 steering with exact arc integration, the
-same observation kernel (``twocars.observation.relative`` with ``xp=ARRAY``) and rewards
-(``twocars.rewards``), and the same order of events (capture, then the target, then the
+same observation kernel (``twocars.observation.relative`` with ``xp=ARRAY``, run once per
+step: its distances serve the rewards) and rewards (``twocars.rewards``), and the same
+order of events (capture, then the target, then the
 walls). The static geometry is tested as arrays, with Chipmunk's own rules on pymunk's own
 numbers: a car leaves when its centre crosses the arena's boundary, which is when its
 sensor disc would touch the single arena's wall segments (offset outward by the car
