@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -38,14 +38,7 @@ class TrainingReport:
     curve: list[dict[str, Any]] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
-        return {
-            "games": self.games,
-            "env_steps": self.env_steps,
-            "wall_time_s": self.wall_time_s,
-            "starts_time_s": self.starts_time_s,
-            "outcomes": dict(self.outcomes),
-            "curve": list(self.curve),
-        }
+        return asdict(self)
 
 
 def draw_starts(

@@ -185,8 +185,8 @@ class BatchGame:
         # every opponent is of the other side: its speed is the other side's
         other = [config.evader_speed] * n_p + [config.pursuer_speed] * (c - n_p)
         self._opp_speed = np.tile(np.array(other), (n, 1))
-        self._ox, self._oy = self.offset[:, :1].copy(), self.offset[:, 1:].copy()
-        self._oxc, self._oyc = np.repeat(self._ox, c, axis=1), np.repeat(self._oy, c, axis=1)
+        self._oxc = np.repeat(self.offset[:, :1], c, axis=1)  # each car's arena offset
+        self._oyc = np.repeat(self.offset[:, 1:], c, axis=1)
         if config.target is not None:  # the targets in the space's frame, as Chipmunk's
             self._tx = self._oxc + config.target[0]
             self._ty = self._oyc + config.target[1]
@@ -243,7 +243,7 @@ class BatchGame:
         if len(which) == 0:
             return
         x, y, heading = pose[..., 0], pose[..., 1], pose[..., 2]
-        px, py = x + self._ox[which], y + self._oy[which]
+        px, py = x + self._oxc[which], y + self._oyc[which]
         self.x[which], self.y[which], self.heading[which] = x, y, heading
         self._px[which], self._py[which] = px, py
         self._cos[which], self._sin[which] = np.cos(heading), np.sin(heading)
@@ -254,9 +254,8 @@ class BatchGame:
         self._reached[which] = 0
         self._write_poses(which, px, py, heading)
         if self.n_cars > 2:
-            self._assign()
-            self._before = None
-        elif self._before is not None:  # the restarted arenas' distances only
+            self._assign()  # the other arenas keep their opponents
+        if self._before is not None:  # the restarted arenas' distances only
             d0, t0 = self._before
             d0[which] = self._pair_distance(which)
             if t0 is not None:
@@ -346,14 +345,14 @@ class BatchGame:
         self._end(out, outcome, rewards, max_cycles)
         terminated = playing & (outcome > 0) & (outcome != TIME_OUT)
         truncated = playing & (outcome == TIME_OUT)
-        self._before = (d1, t1)  # the next step's, unless opponents change
-        if self.n_cars > 2:  # new opponents: observe them
+        if self.n_cars > 2:  # new opponents: observe them (the cars out no longer turn)
             self._assign()
-            self._before = None
-            return self.observe(), rewards, terminated, truncated, outcome
-        if len(out):  # a car put out of the game this step stops turning
+            values = self._kernel()
+        elif len(out):  # a car put out of the game this step stops turning
             eps_dot, los_rate = values[_EPS_DOT].reshape(-1), values[_LOS_RATE].reshape(-1)
             eps_dot[out] = np.clip(-los_rate[out], -self._rate_max, self._rate_max)
+        # the next step's distances before it: to the opponents just observed
+        self._before = (values[_D], None if cfg.target is None else values[_TD])
         return _pack(values), rewards, terminated, truncated, outcome
 
     def _end(
