@@ -59,14 +59,44 @@ def test_mirrored_poses_equal_pymunks_bodies_bit_for_bit(kwargs):
     resets = 0
     for _ in range(300):
         game.step(rng.uniform(-1, 1, game.x.shape))
-        done = game.over()
-        resets += int(done.sum())
-        game.reset(mask=done, rng=rng)
         pose = game.poses()
         assert np.array_equal(pose[..., 0], game._px) and np.array_equal(pose[..., 1], game._py)
         assert np.array_equal(pose[..., 2], game.heading)
         assert np.allclose(pose[..., 0] - game.offset[:, :1], game.x, rtol=0, atol=1e-9)
-    assert resets > 50  # restarted arenas were placed where the arrays say
+        assert np.allclose(pose[..., 1] - game.offset[:, 1:], game.y, rtol=0, atol=1e-9)
+        done = game.over()
+        resets += int(done.sum())
+        game.reset(mask=done, rng=rng)
+    assert resets > 50  # restarted arenas' bodies went where the arrays say
+
+
+def test_a_restarted_arena_plays_as_a_fresh_one():
+    """A restart reaches pymunk with the next step's velocities: the restarted arena's
+    bodies, from wherever the last game left them, land where a fresh arena's do."""
+    cfg = twocars.make_config()
+    rng = np.random.default_rng(5)
+    start = sample_start(cfg, rng)
+    played, fresh = BatchGame(cfg, 3), BatchGame(cfg, 1)
+    played.reset(rng=rng)
+    for _ in range(30):
+        played.step(rng.uniform(-1, 1, played.x.shape))
+    played.reset([start, start], mask=np.array([False, True, True]))
+    fresh.reset([start])
+    assert np.array_equal(played.observe([1, 2])[0], fresh.observe()[0])
+    actions = rng.uniform(-1, 1, (cfg.max_cycles, 2))
+    for k in range(cfg.max_cycles):
+        obs, rewards, term, trunc, outcome = played.step(np.vstack([actions[k]] * 3))
+        f_obs, f_rewards, f_term, f_trunc, f_outcome = fresh.step(actions[k][None])
+        for a in (1, 2):
+            body = played.poses()[a] - np.append(played.offset[a], 0.0)
+            f_body = fresh.poses()[0] - np.append(fresh.offset[0], 0.0)
+            assert np.allclose(body, f_body, rtol=0, atol=1e-9), k
+            assert np.allclose(obs[a], f_obs[0], rtol=1e-6, atol=1e-4)
+            assert np.array_equal(outcome[a], f_outcome[0])
+            assert np.allclose(rewards[a], f_rewards[0])
+        if fresh.over()[0]:
+            break
+    assert played.over()[1] and played.over()[2]
 
 
 @pytest.mark.parametrize("turn_rate", [None, 4.0])  # Taylor series / np.cos of the half turns

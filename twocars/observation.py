@@ -13,6 +13,7 @@ The kernel ``relative`` is written once for Python floats and numpy arrays: pass
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from types import SimpleNamespace
 from typing import Any
 
@@ -142,12 +143,16 @@ def relative(
     min_distance: float,
     xp: Any = SCALAR,
     trig: tuple[Any, Any, Any, Any] | None = None,
+    opponents: Callable[[Any], Any] | None = None,
 ) -> tuple[Any, ...]:
     """The observation of a car (s) relative to an opponent (o) and the target.
 
     ``s*``/``o*``: position x, y (px), heading th (rad), speed v (px/s); ``sw``: own current
-    turn rate (rad/s). Floats with ``xp=SCALAR``, or arrays with ``xp=ARRAY``. ``trig``: (cos sth, sin sth, cos oth, sin oth) when the
-    caller has them. Returns the entries of ``NAMES`` in order.
+    turn rate (rad/s). Floats with ``xp=SCALAR``, or arrays with ``xp=ARRAY``. ``trig``:
+    (cos sth, sin sth, cos oth, sin oth) when the caller has them. ``opponents``: for arrays
+    of every car, the map from a car's entry to its opponent's (then the opponent's target
+    distance is taken from the cars' own, the same numbers). Returns the entries of
+    ``NAMES`` in order.
     """
     dx = ox - sx
     dy = oy - sy
@@ -164,7 +169,9 @@ def relative(
     d_rate = (dx * dvx + dy * dvy) / d_safe  # Eq. 44 in continuous time
     los_rate = (dx * dvy - dy * dvx) / (d_safe * d_safe)
     wrap = xp.wrap
-    eps = wrap(sth - xp.atan2(dy, dx))
+    # own heading minus the opponent's bearing, as the bearing's angle in the own frame:
+    # sin, cos of (sth - atan2(dy, dx)) are -x_rel / d, y_rel / d (in [-pi, pi], no wrap)
+    eps = xp.atan2(-x_rel, y_rel)
     los_rate = xp.clip(los_rate, -rate_max, rate_max)
     eps_dot = xp.clip(sw - los_rate, -rate_max, rate_max)
     psi = wrap(oth - sth)
@@ -173,9 +180,10 @@ def relative(
         t_angle, t_dist, o_t_dist = zero, zero, zero
     else:
         tx, ty = target
-        t_angle = wrap(sth - xp.atan2(ty - sy, tx - sx))
-        t_dist = xp.hypot(tx - sx, ty - sy)
-        o_t_dist = xp.hypot(tx - ox, ty - oy)
+        tdx, tdy = tx - sx, ty - sy
+        t_angle = wrap(sth - xp.atan2(tdy, tdx))
+        t_dist = xp.hypot(tdx, tdy)
+        o_t_dist = xp.hypot(tx - ox, ty - oy) if opponents is None else opponents(t_dist)
     heading = wrap(sth)
     return (
         eps, eps_dot, x_rel, y_rel, psi, d, d_rate, t_angle, t_dist, o_t_dist, sx, sy, heading,
