@@ -14,7 +14,9 @@ from twocars.starts import sample_start
 from twocars.vector import PursuerVectorEnv
 
 
-@pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2}, {"target": None}])
+@pytest.mark.parametrize(
+    "kwargs", [{}, {"n_pursuers": 2}, {"n_pursuers": 3, "n_evaders": 2}, {"target": None}]
+)
 def test_batched_arenas_reproduce_the_single_env(kwargs):
     cfg = twocars.make_config(**kwargs)
     rng = np.random.default_rng(0)

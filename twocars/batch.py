@@ -60,6 +60,7 @@ _PAIRS = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
 
 
 _SERIES = 0.1  # rad: half turns up to this use the Taylor series of _half_turn
+_NEGLIGIBLE = 2.0**-60  # a series term below this (of 1) is dropped: far under half an ulp
 _D, _TD, _EPS_DOT, _LOS_RATE = index("distance", "target_distance", "eps_dot", "los_rate")
 
 
@@ -161,8 +162,7 @@ class BatchGame:
         self._px = np.repeat(self.offset[:, :1] + (x0 + 1.0), c, axis=1)
         self._py = np.repeat(self.offset[:, 1:] + (y0 + 1.0), c, axis=1)
         self._angle = np.zeros((n, c))
-        self._jump = np.zeros((3, n, c))  # restarts pending: the velocities that take them there
-        self._jumping = False
+        self._restarted = np.zeros(n, dtype=bool)  # since the last step: pymunk's bodies to move
         self.turn = np.zeros((n, c))
         self.alive = np.zeros((n, c), dtype=bool)
         self.steps = np.zeros(n, dtype=np.int64)
@@ -175,7 +175,7 @@ class BatchGame:
         self._c, self._far = closing_speed(config), reinforcement_far(config)
         self._bounds = (x0, y0, x1, y1)
         self._before: tuple[np.ndarray, np.ndarray | None] | None = None
-        self._series = 0.5 * config.dt * self.max_turn.max() <= _SERIES
+        self._series = _series(0.5 * config.dt * self.max_turn.max())
         # per-car constants as whole (n, cars) arrays: numpy broadcasts a (cars,) row slowly
         self._speed, self._max_turn = np.tile(self.speed, (n, 1)), np.tile(self.max_turn, (n, 1))
         self._pursuer = np.tile(np.arange(c) < n_p, (n, 1))
@@ -228,13 +228,7 @@ class BatchGame:
             return
         x, y, heading = pose[..., 0], pose[..., 1], pose[..., 2]
         self.x[which], self.y[which], self.heading[which] = x, y, heading
-        # pymunk's bodies jump there with the next step's velocities: (start - body) / dt more
-        # (no call into pymunk per body; the step lands within ulps of start + move)
-        rate = 1.0 / self.config.dt
-        self._jump[0, which] = (x + self._oxc[which] - self._px[which]) * rate
-        self._jump[1, which] = (y + self._oyc[which] - self._py[which]) * rate
-        self._jump[2, which] = (heading - self._angle[which]) * rate
-        self._jumping = True
+        self._restarted[which] = True  # pymunk's bodies get there with the next step
         self._cos[which], self._sin[which] = np.cos(heading), np.sin(heading)
         self.turn[which] = 0.0
         self.alive[which] = True
@@ -248,6 +242,17 @@ class BatchGame:
             d0[which] = self._pair_distance(which)
             if t0 is not None:
                 t0[which] = self._target_distance(which)
+
+    def _jump(self, vx: np.ndarray, vy: np.ndarray, spin: np.ndarray) -> None:
+        """Move the bodies of the arenas restarted since the last step to their starts with
+        this step's velocities: (start - body) / dt more, so that the step lands on start +
+        move within ulps (no call into pymunk per body)."""
+        rows = np.flatnonzero(self._restarted)
+        self._restarted[rows] = False
+        rate = 1.0 / self.config.dt
+        vx[rows] += (self.x[rows] + self._oxc[rows] - self._px[rows]) * rate
+        vy[rows] += (self.y[rows] + self._oyc[rows] - self._py[rows]) * rate
+        spin[rows] += (self.heading[rows] - self._angle[rows]) * rate
 
     def _assign(self) -> None:
         """Each pursuer chases its nearest live evader; each evader watches its nearest live
@@ -305,14 +310,13 @@ class BatchGame:
         cos, sin = self._cos, self._sin
         cos_c = cos * cos_h - sin * sin_h
         sin_c = sin * cos_h + cos * sin_h
-        vx, vy, spin = v * cos_c, v * sin_c, w
-        if self._jumping:  # arenas restarted since the last step: their bodies jump there
-            jump = self._jump
-            vx, vy, spin = vx + jump[0], vy + jump[1], w + jump[2]
-            jump[...] = 0.0
-            self._jumping = False
-        rec = self._car_records
-        rec[..., 0], rec[..., 1], rec[..., 2] = vx, vy, spin
+        rec = self._car_records  # the velocities go straight into pymunk's records
+        vx = np.multiply(v, cos_c, out=rec[..., 0])
+        vy = np.multiply(v, sin_c, out=rec[..., 1])
+        spin = rec[..., 2]
+        spin[...] = w
+        if self._restarted.any():
+            self._jump(vx, vy, spin)
         pb.set_space_bodies(self.space, _VEL, self._set)
         self.space.step(dt)  # the physics: one space.step for every arena
         # pymunk's kinematic integration, mirrored: p + v dt, angle + w dt
@@ -356,19 +360,20 @@ class BatchGame:
         indices) and timed out: outcomes of the cars still in them, and the game over."""
         cfg, n_p, live = self.config, self.n_p, self.alive
         if len(out):  # few arenas per step: work on their rows only
-            rows = np.sort(out // self.n_cars)  # the arenas, once each (np.unique costs 5x)
-            rows = rows[np.diff(rows, prepend=-1) > 0]
-            no_evader = ~_any_car(live[rows, n_p:])
-            no_pursuer = ~_any_car(live[rows, :n_p]) & ~no_evader
-            over = no_evader | no_pursuer
-            ended, no_evader = rows[over], no_evader[over]
+            hit = np.zeros(self.n, dtype=bool)
+            hit[out // self.n_cars] = True
+            rows = np.flatnonzero(hit)  # the arenas where a car went out, once each
+            left = live[rows]
+            evaders, pursuers = _any_car(left[:, n_p:]), _any_car(left[:, :n_p])
+            over = evaders != pursuers  # one side left (both gone: decided before)
+            ended, no_evader = rows[over], pursuers[over]
             decided = np.where(
                 self._reached[ended] > 0,
                 REACHED,
                 np.where(self._captures[ended] > 0, CAPTURED, OPPONENTS_OUT),
             )
             code = np.where(no_evader, decided, OPPONENTS_OUT)[:, None]
-            outcome[ended] = np.where(live[ended], code, outcome[ended])
+            outcome[ended] = np.where(left[over], code, outcome[ended])
             live[ended] = False
         limit = cfg.max_cycles if max_cycles is None else max_cycles
         late = np.flatnonzero(self.steps >= limit)
@@ -450,12 +455,11 @@ class BatchGame:
             if len(cars):  # the evader loses the reward, every playing pursuer gains it
                 flat_outcome[cars] = code
                 flat_rewards[cars] -= reward
-                arenas = cars // c  # one evader: each arena at most once
-                count = np.ones(len(cars), dtype=np.int64)
+                arenas, count = cars // c, 1  # one evader: each arena at most once
                 if c - n_p > 1:
                     arenas, count = np.unique(arenas, return_counts=True)
-                gain = np.where(playing[arenas, :n_p], reward, 0.0) * count[:, None]
-                rewards[arenas, :n_p] += gain
+                gain = np.where(playing[arenas, :n_p], reward, 0.0)
+                rewards[arenas, :n_p] += gain if c - n_p == 1 else gain * count[:, None]
                 tally[arenas] += count
         x0, y0, x1, y1 = self._bounds
         x, y = self.x, self.y
@@ -477,24 +481,48 @@ def start_poses(config: GameConfig, starts: list[Start]) -> np.ndarray:
     return pose.reshape(len(starts), len(names), 3)
 
 
-def _half_turn(half: np.ndarray, series: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """cos(h), sin(h) and sin(h)/h (1 at 0) of the half turns h: with ``series`` (all |h| <=
-    _SERIES) Taylor series whose first omitted terms (< 3e-17) are under half an ulp of 1,
-    10x cheaper than np.cos and np.sin."""
-    if not series:
+def _series(bound: float) -> tuple[list[float], list[float]] | None:
+    """The Taylor coefficients of sin(h)/h and cos(h) in h**2 (1/(2k+1)!, 1/(2k)!, signs
+    alternating) for half turns |h| <= ``bound``, up to the last term that can exceed
+    ``_NEGLIGIBLE``; None above ``_SERIES`` (np.cos and np.sin then)."""
+    if bound > _SERIES:
+        return None
+    sinc, cos = [1.0], [1.0]
+    for k in range(1, 12):
+        power = bound ** (2 * k)
+        if power / math.factorial(2 * k) < _NEGLIGIBLE:
+            break
+        cos.append(1.0 / math.factorial(2 * k))
+        if power / math.factorial(2 * k + 1) >= _NEGLIGIBLE:
+            sinc.append(1.0 / math.factorial(2 * k + 1))
+    return sinc, cos
+
+
+def _horner(h2: np.ndarray, coefficients: list[float]) -> np.ndarray:
+    """sum_k (-1)**k coefficients[k] * h2**k."""
+    acc = coefficients[-1] * h2
+    for a in coefficients[-2:0:-1]:
+        acc = (a - acc) * h2
+    return coefficients[0] - acc
+
+
+def _half_turn(
+    half: np.ndarray, series: tuple[list[float], list[float]] | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """cos(h), sin(h) and sin(h)/h (1 at 0) of the half turns h: with ``series``
+    (``_series``) as Taylor series whose omitted terms are under 2**-60 of 1, 10x cheaper
+    than np.cos and np.sin (the default game's half turns, <= 0.0103 rad, need 4 terms)."""
+    if series is None:
         cos, sin = np.cos(half), np.sin(half)
         safe = np.where(half == 0.0, 1.0, half)
         return cos, sin, np.where(half == 0.0, 1.0, sin / safe)
-    h2 = half * half  # Horner, 1/k! as constants
-    sinc = 1.0 - h2 * (1 / 6 - h2 * (1 / 120 - h2 * (1 / 5040 - h2 * (1 / 362880))))
-    cos = 1.0 - h2 * (1 / 2 - h2 * (1 / 24 - h2 * (1 / 720 - h2 * (1 / 40320))))
-    return cos, half * sinc, sinc
+    h2 = half * half
+    sinc = _horner(h2, series[0])
+    return _horner(h2, series[1]), half * sinc, sinc
 
 
 def _pack(values: list[np.ndarray]) -> np.ndarray:
-    """The kernel's entries as observations (arenas, cars, SIZE), float32: stacked entry by
-    entry (contiguous copies), then transposed in one cast (1.7x cheaper than stacking on
-    the last axis)."""
+    """The kernel's entries as observations (arenas, cars, SIZE), float32."""
     return np.stack(values, axis=-1, dtype=np.float32, casting="same_kind")
 
 
