@@ -163,6 +163,8 @@ class BatchGame:
         self._py = np.repeat(self.offset[:, 1:] + (y0 + 1.0), c, axis=1)
         self._angle = np.zeros((n, c))
         self._restarted = np.zeros(n, dtype=bool)  # since the last step: pymunk's bodies to move
+        self._start = np.zeros((n, c, 3))  # their starts: x, y in the space's frame, angle
+        self._start_offset = np.concatenate([self.offset, np.zeros((n, 1))], axis=1)[:, None]
         self.turn = np.zeros((n, c))
         self.alive = np.zeros((n, c), dtype=bool)
         self.steps = np.zeros(n, dtype=np.int64)
@@ -229,6 +231,7 @@ class BatchGame:
         x, y, heading = pose[..., 0], pose[..., 1], pose[..., 2]
         self.x[which], self.y[which], self.heading[which] = x, y, heading
         self._restarted[which] = True  # pymunk's bodies get there with the next step
+        self._start[which] = pose + self._start_offset[which]
         self._cos[which], self._sin[which] = np.cos(heading), np.sin(heading)
         self.turn[which] = 0.0
         self.alive[which] = True
@@ -243,16 +246,14 @@ class BatchGame:
             if t0 is not None:
                 t0[which] = self._target_distance(which)
 
-    def _jump(self, vx: np.ndarray, vy: np.ndarray, spin: np.ndarray) -> None:
+    def _jump(self) -> None:
         """Move the bodies of the arenas restarted since the last step to their starts with
-        this step's velocities: (start - body) / dt more, so that the step lands on start +
-        move within ulps (no call into pymunk per body)."""
+        this step's velocities (in pymunk's records): (start - body) / dt more, so that the
+        step lands on start + move within ulps (no call into pymunk per body)."""
         rows = np.flatnonzero(self._restarted)
         self._restarted[rows] = False
-        rate = 1.0 / self.config.dt
-        vx[rows] += (self.x[rows] + self._oxc[rows] - self._px[rows]) * rate
-        vy[rows] += (self.y[rows] + self._oyc[rows] - self._py[rows]) * rate
-        spin[rows] += (self.heading[rows] - self._angle[rows]) * rate
+        body = np.stack([self._px[rows], self._py[rows], self._angle[rows]], axis=-1)
+        self._car_records[rows] += (self._start[rows] - body) * (1.0 / self.config.dt)
 
     def _assign(self) -> None:
         """Each pursuer chases its nearest live evader; each evader watches its nearest live
@@ -316,7 +317,7 @@ class BatchGame:
         spin = rec[..., 2]
         spin[...] = w
         if self._restarted.any():
-            self._jump(vx, vy, spin)
+            self._jump()
         pb.set_space_bodies(self.space, _VEL, self._set)
         self.space.step(dt)  # the physics: one space.step for every arena
         # pymunk's kinematic integration, mirrored: p + v dt, angle + w dt
