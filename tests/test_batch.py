@@ -259,6 +259,26 @@ def test_array_versions_of_the_scripted_laws_match():
         assert np.allclose([law(o) for o in obs], law.batch(obs), atol=1e-9)
 
 
+@pytest.mark.parametrize("radius", [5.0, 49.2, 150.0])  # small, the evader's, arcs leaving
+def test_dubins_paths_on_arrays_match_the_scalar_ones(radius):
+    from twocars.dubins import best_cs_inside, best_cs_inside_batch
+
+    rng = np.random.default_rng(1)
+    rect = twocars.make_config().arena
+    x, y = rng.uniform(rect[0], rect[2], 4000), rng.uniform(rect[1], rect[3], 4000)  # inside
+    th = rng.uniform(-np.pi, np.pi, 4000)
+    th[::8] = rng.choice([0.0, np.pi / 2, -np.pi / 2, np.pi], 500)  # axis-aligned headings
+    for tx, ty in ((120.0, 110.0), (20.0, 200.0)):
+        batch = best_cs_inside_batch(x, y, th, radius, tx, ty, rect)
+        poses = zip(x, y, th, strict=True)
+        scalar = np.array([best_cs_inside(*p, radius, tx, ty, rect) for p in poses])
+        assert np.array_equal(batch[3], scalar[:, 3].astype(bool))  # inside the arena
+        assert np.array_equal(batch[1], scalar[:, 1])  # turning direction
+        assert np.allclose(batch[0], scalar[:, 0], rtol=0, atol=1e-9)
+        assert np.allclose(batch[2], scalar[:, 2], rtol=0, atol=1e-9)
+        assert 0 < batch[3].sum() < len(x)  # both cases met
+
+
 @pytest.mark.parametrize(
     "kwargs", [{}, {"n_pursuers": 2}, {"n_pursuers": 3, "n_evaders": 2}, {"target": None}]
 )
@@ -282,6 +302,19 @@ def test_bulk_sampler_meets_the_conditions_like_the_scalar_check(kwargs):
     assert poses.shape == (50, c, 3) and conditions_batch(cfg, poses).all()
     assert np.array_equal(poses, sample_poses(cfg, np.random.default_rng(5), 50))
     assert sample_poses(cfg, rng, 0).shape == (0, c, 3)
+
+
+def test_start_pool_hands_out_the_same_starts_whatever_the_sizes_taken():
+    from twocars.starts import StartPool, conditions_batch
+
+    cfg = twocars.make_config()
+    pieces = StartPool(cfg, np.random.default_rng(9), size=64)
+    parts = [pieces.take(k) for k in (3, 5, 0, 100, 2, 150)]
+    whole = StartPool(cfg, np.random.default_rng(9), size=64).take(260)
+    assert np.array_equal(np.concatenate(parts), whole)
+    assert conditions_batch(cfg, whole).all() and len(np.unique(whole[:, 0, 0])) == 260
+    with pytest.raises(ValueError, match="pool size"):
+        StartPool(cfg, np.random.default_rng(), size=0)
 
 
 def test_malloc_tuning_applies_on_glibc():

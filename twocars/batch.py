@@ -11,9 +11,12 @@ step) -- no Python callback per contact.
 The poses are mirrored in numpy: pymunk integrates a kinematic body as ``p + v dt`` and
 ``angle + w dt``, and ``BatchGame`` applies the same float operations to the same numbers,
 so its arrays equal pymunk's bodies (``poses()`` reads them back; a test checks they agree
-bit for bit) without a read per step. The headings' cosines and sines are carried along by
-angle addition with the half turns' Taylor series (no np.cos per step; they stay within
-1e-14 of np.cos over a whole game, tested).
+bit for bit) without a read per step. Restarts go in the same way, with no call into pymunk
+per body: a restarted arena's observation starts from its start pose at once, and at the
+next step its bodies get (start - body) / dt more velocity, which lands them on start +
+move within ulps (tested: a restarted arena plays as a fresh one). The headings' cosines
+and sines are carried along by angle addition with the half turns' Taylor series (no np.cos
+per step; they stay within 1e-14 of np.cos over a whole game, tested).
 
 The game is the single env's: the same Eqs 19-20 steering with exact arc integration, the
 same observation kernel (``twocars.observation.relative`` with ``xp=ARRAY``, run once per

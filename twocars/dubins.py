@@ -107,21 +107,28 @@ def best_cs_inside_batch(
     for sigma in (1.0, -1.0):
         cx = x - (sigma * radius) * sin_t
         cy = y + (sigma * radius) * cos_t
-        dc = np.hypot(tx - cx, ty - cy)
+        dx, dy = tx - cx, ty - cy
+        dc2 = dx * dx + dy * dy
+        dc = np.sqrt(dc2)
         feasible = dc >= radius
         with np.errstate(invalid="ignore", divide="ignore"):
             gamma = np.arccos(np.clip(radius / dc, -1.0, 1.0))
-        final = np.arctan2(ty - cy, tx - cx) - sigma * (gamma - math.pi / 2)
+        final = np.arctan2(dy, dx) - sigma * (gamma - math.pi / 2)
         alpha = _mod_tau(sigma * (final - theta))
         alpha = np.where(alpha > TAU - 1e-9, 0.0, alpha)
-        length = np.where(
-            feasible, radius * alpha + np.sqrt(np.maximum(dc * dc - radius**2, 0.0)), np.inf
-        )
-        start = np.arctan2(y - cy, x - cx)  # arc_inside, for arrays
-        end = start + sigma * alpha
-        ex, ey = cx + radius * np.cos(end), cy + radius * np.sin(end)
+        straight = np.sqrt(np.maximum(dc2 - radius**2, 0.0))
+        length = np.where(feasible, radius * alpha + straight, np.inf)
+        # arc_inside, for arrays, without trigonometry: the arc ends at the tangent point,
+        # at angle beta - sigma gamma on the circle (cos beta = dx / dc, cos gamma = R / dc,
+        # sin gamma = straight / dc), and starts at the car, at angle theta - sigma pi / 2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            scale = radius / dc2
+        ex = cx + scale * (radius * dx + sigma * straight * dy)
+        ey = cy + scale * (radius * dy - sigma * straight * dx)
         inside = feasible & (x0 <= ex) & (ex <= x1) & (y0 <= ey) & (ey <= y1)
-        lo = start if sigma > 0 else end
+        lo = theta - sigma * (math.pi / 2)  # the start's angle
+        if sigma < 0:
+            lo = lo - alpha  # the end's: the swept range is [end, start]
         for k in range(4):  # the circle's extreme points the arc sweeps
             d = k * math.pi / 2
             swept = _mod_tau(d - lo) <= alpha

@@ -25,7 +25,7 @@ from twocars.config import GameConfig, make_config
 from twocars.observation import bounds
 from twocars.policies import Policy
 from twocars.single_agent import scripted_policies
-from twocars.starts import Start, sample_poses
+from twocars.starts import Start, StartPool
 
 
 class BatchedVecEnv(VecEnv):
@@ -54,7 +54,7 @@ class BatchedVecEnv(VecEnv):
         super().__init__(num_envs, space, spaces.Box(-1.0, 1.0, (1,), np.float32))
         self._rest = [k for k, a in enumerate(self.config.agents) if a != learner]
         self._laws = [others[self.config.agents[k]] for k in self._rest]
-        self._rng = np.random.default_rng(seed)
+        self._pool = StartPool(self.config, np.random.default_rng(seed), max(num_envs, 1024))
         self._starts, self._next = list(starts), 0
         self._actions = np.zeros(num_envs)
         self._obs = np.zeros((num_envs, self.game.n_cars, len(low)), np.float32)
@@ -64,7 +64,7 @@ class BatchedVecEnv(VecEnv):
         given = self._starts[self._next : self._next + len(which)]
         self._next += len(given)
         poses = start_poses(self.config, given)
-        drawn = sample_poses(self.config, self._rng, len(which) - len(given))
+        drawn = self._pool.take(len(which) - len(given))
         self.game.reset_poses(np.concatenate([poses, drawn]), which)
 
     def _view(self, obs: np.ndarray) -> np.ndarray:
@@ -102,7 +102,7 @@ class BatchedVecEnv(VecEnv):
         return self._view(obs), rewards[:, car].astype(np.float32), done, infos
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:  # type: ignore[override]
-        self._rng = np.random.default_rng(seed)
+        self._pool = StartPool(self.config, np.random.default_rng(seed), self._pool.size)
         return [seed] * self.num_envs
 
     def close(self) -> None:

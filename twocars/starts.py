@@ -145,6 +145,32 @@ def sample_poses(
     return np.concatenate(found)[:n]
 
 
+class StartPool:
+    """Starts of ``sample_poses`` drawn ``size`` at a time and handed out in order.
+
+    The bulk sampler's cost per call is mostly fixed (about 0.2 ms for 76 starts, 0.8 us a
+    start in thousands, measured): resetting the few arenas that finish each step from a
+    pool pays it once per ``size`` starts. Seeded like ``sample_poses``: the same generator
+    gives the same starts in the same order, whatever the sizes taken."""
+
+    def __init__(self, config: GameConfig, rng: np.random.Generator, size: int = 4096) -> None:
+        if size < 1:
+            raise ValueError(f"the pool size must be >= 1, got {size}")
+        self.config, self.rng, self.size = config, rng, size
+        self._poses = np.empty((0, len(config.agents), 3))
+        self._next = 0
+
+    def take(self, k: int) -> np.ndarray:
+        """The next ``k`` starts, (k, cars, 3)."""
+        while self._next + k > len(self._poses):  # refill, one draw of size at a time
+            drawn = sample_poses(self.config, self.rng, self.size)
+            self._poses = np.concatenate([self._poses[self._next :], drawn])
+            self._next = 0
+        out = self._poses[self._next : self._next + k].copy()
+        self._next += k
+        return out
+
+
 def validate_start(config: GameConfig, start: Mapping[str, object] | str) -> Start:
     """Check a user-given start (or a named one): every agent once, finite, inside the arena."""
     if isinstance(start, str):

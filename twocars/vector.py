@@ -22,7 +22,7 @@ from twocars.batch import BatchGame, steer_many
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds
 from twocars.single_agent import scripted_policies
-from twocars.starts import sample_poses
+from twocars.starts import StartPool
 
 
 class PursuerVectorEnv(VectorEnv):
@@ -44,17 +44,17 @@ class PursuerVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         others = scripted_policies(self.config, "pursuer_0")
         self._scripted = [others.get(a) for a in self.config.agents]
-        self._rng = np.random.default_rng()
+        self._starts = StartPool(self.config, np.random.default_rng(), max(self.num_envs, 1024))
         self._done = np.zeros(self.num_envs, dtype=bool)
         self._obs = np.zeros((self.num_envs, self.game.n_cars, len(low)), np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
-            self._rng = np.random.default_rng(seed)
+            self._starts = StartPool(self.config, np.random.default_rng(seed), self._starts.size)
         starts = (options or {}).get("initial_state")
         everyone = np.arange(self.num_envs)
         if starts is None:
-            self.game.reset_poses(sample_poses(self.config, self._rng, self.num_envs), everyone)
+            self.game.reset_poses(self._starts.take(self.num_envs), everyone)
         else:
             starts = [starts] * self.num_envs if isinstance(starts, dict) else list(starts)
             self.game.reset(starts)
@@ -77,7 +77,7 @@ class PursuerVectorEnv(VectorEnv):
         if self._done.any():  # next-step autoreset of the games that ended last step
             which = self._done
             fresh = np.flatnonzero(which)
-            self.game.reset_poses(sample_poses(self.config, self._rng, len(fresh)), fresh)
+            self.game.reset_poses(self._starts.take(len(fresh)), fresh)
             obs[fresh] = self.game.observe(fresh)
             reward[which], term[which], trunc[which], code[which] = 0.0, False, False, 0
         self._done = term | trunc
