@@ -113,11 +113,10 @@ def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> tuple[float, 
     start = time.perf_counter()
     play(WARMUP, steps)
     rate = n * steps / (time.perf_counter() - start)
-    fields = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY
     game._car_records[:] = 0.0  # the cars stay in their arenas (the work is the same)
     start = time.perf_counter()
     for _ in range(steps):
-        pb.set_space_bodies(game.space, fields, game._set)
+        pb.set_space_bodies(game.space, game._fields, game._set)
         game.space.step(cfg.dt)
     return rate, (time.perf_counter() - start) / steps
 

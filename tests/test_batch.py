@@ -10,7 +10,7 @@ import twocars
 from benchmarks.evaluate import play_games, play_games_batched
 from twocars.batch import OUTCOMES, BatchGame
 from twocars.policies import pure_pursuit, seek_target
-from twocars.starts import sample_start
+from twocars.starts import sample_poses, sample_start
 from twocars.vector import PursuerVectorEnv
 
 
@@ -52,8 +52,10 @@ def test_batched_arenas_reproduce_the_single_env(kwargs):
             k += 1
 
 
+@pytest.mark.parametrize("angles", [False, True])
 @pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2, "n_evaders": 2}])
-def test_mirrored_poses_equal_pymunks_bodies_bit_for_bit(kwargs):
+def test_mirrored_poses_equal_pymunks_bodies_bit_for_bit(kwargs, angles, monkeypatch):
+    monkeypatch.setattr(BatchGame, "pymunk_angles", angles)
     cfg = twocars.make_config(**kwargs)
     rng = np.random.default_rng(3)
     game = BatchGame(cfg, 50)
@@ -63,13 +65,38 @@ def test_mirrored_poses_equal_pymunks_bodies_bit_for_bit(kwargs):
         game.step(rng.uniform(-1, 1, game.x.shape))
         pose = game.poses()
         assert np.array_equal(pose[..., 0], game._px) and np.array_equal(pose[..., 1], game._py)
-        assert np.array_equal(pose[..., 2], game.heading)
+        assert np.array_equal(pose[..., 2], game.heading)  # pymunk's angles, if it has them
         assert np.allclose(pose[..., 0] - game.offset[:, :1], game.x, rtol=0, atol=1e-9)
         assert np.allclose(pose[..., 1] - game.offset[:, 1:], game.y, rtol=0, atol=1e-9)
         done = game.over()
         resets += int(done.sum())
         game.reset(mask=done, rng=rng)
     assert resets > 50  # restarted arenas' bodies went where the arrays say
+
+
+def test_giving_pymunk_the_headings_plays_the_same_game(monkeypatch):
+    cfg = twocars.make_config()
+    games = []
+    for angles in (False, True):
+        monkeypatch.setattr(BatchGame, "pymunk_angles", angles)
+        games.append(BatchGame(cfg, 40))
+    rng = np.random.default_rng(8)
+    poses = sample_poses(cfg, np.random.default_rng(2), 40)
+    for game in games:
+        game.reset_poses(poses, np.arange(40))
+    finished = 0
+    for _ in range(400):
+        steering = rng.uniform(-1, 1, (40, 2))
+        (o_a, r_a, *_, out_a), (o_b, r_b, *_, out_b) = (g.step(steering) for g in games)
+        assert np.array_equal(out_a, out_b) and np.allclose(r_a, r_b, atol=1e-9)
+        assert np.allclose(o_a, o_b, rtol=1e-6, atol=1e-5)
+        done = games[0].over()
+        assert np.array_equal(done, games[1].over())
+        finished += int(done.sum())
+        starts = sample_poses(cfg, rng, int(done.sum()))
+        for game in games:
+            game.reset_poses(starts, np.flatnonzero(done))
+    assert finished > 20
 
 
 def test_a_restarted_arena_plays_as_a_fresh_one():

@@ -8,10 +8,12 @@ the cars' contacts, and the contacts come out through ``pymunk.batch.get_space_a
 (collision persistence 1: the cached arbiters are exactly the pairs touching after this
 step) -- no Python callback per contact.
 
-The poses are mirrored in numpy: pymunk integrates a kinematic body as ``p + v dt`` and
-``angle + w dt``, and ``BatchGame`` applies the same float operations to the same numbers,
-so its arrays equal pymunk's bodies (``poses()`` reads them back; a test checks they agree
-bit for bit) without a read per step. Restarts go in the same way, with no call into pymunk
+The positions are mirrored in numpy: pymunk integrates a kinematic body as ``p + v dt``,
+and ``BatchGame`` applies the same float operations to the same numbers, so its arrays
+equal pymunk's bodies (``poses()`` reads them back; a test checks they agree bit for bit)
+without a read per step. The headings are numpy's: pymunk's contacts of a disc do not depend
+on its angle, and an angle costs Chipmunk a sin and a cos per body per step
+(``BatchGame.pymunk_angles`` gives them to pymunk too, as angular velocities). Restarts go in the same way, with no call into pymunk
 per body: a restarted arena's observation starts from its start pose at once, and at the
 next step its bodies get (start - body) / dt more velocity, which lands them on start +
 move within ulps (tested: a restarted arena plays as a fresh one). The headings' cosines
@@ -57,7 +59,8 @@ from twocars.starts import Start, sample_poses
 CAPTURED, REACHED, LEFT, TIME_OUT, OPPONENTS_OUT = 1, 2, 3, 4, 5
 OUTCOMES = {0: None, CAPTURED: "captured", REACHED: "reached_target", LEFT: "left_arena",
             TIME_OUT: "time_out", OPPONENTS_OUT: "opponents_out"}  # fmt: skip
-_VEL = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY  # record: vx, vy, w
+_VEL = pb.BodyFields.VELOCITY  # record: vx, vy
+_VEL_SPIN = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY  # record: vx, vy, w
 _POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE  # record: angle, x, y
 _PAIRS = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
 
@@ -99,13 +102,19 @@ _MALLOC_TUNED = False
 class BatchGame:
     """``n`` games of ``config`` (any numbers of pursuers and evaders), as arrays of shape
     (n, cars) with cars ordered as ``config.agents``. ``x``, ``y`` (px, in the arena's own
-    frame) and ``heading`` (rad, not wrapped: pymunk's body angle) are the cars' poses;
-    arena ``a`` lies at ``offset[a]`` in the space."""
+    frame) and ``heading`` (rad, not wrapped) are the cars' poses; arena ``a`` lies at
+    ``offset[a]`` in the space."""
 
     hash_count = 2.5
     """Spatial hash table size, per arena (cells are one arena spacing wide)."""
     tune_malloc = True
     """Call ``keep_freed_memory()`` when an instance is made (see there)."""
+    pymunk_angles = False
+    """Also give pymunk the headings (as angular velocities: its bodies' angles are then the
+    headings, bit for bit). Off by default: pymunk does nothing with them (a car's sensor is
+    a disc about its centre, so no contact depends on the angle), and they cost Chipmunk a
+    sin and a cos per body per step (its transform) besides the writes: 12% of the step at
+    4096 arenas, measured. The game is the same either way (tested)."""
 
     def __init__(self, config: GameConfig, n: int) -> None:
         if config.realistic:
@@ -151,8 +160,10 @@ class BatchGame:
         if not np.array_equal(slots, np.arange(n * c)):
             raise RuntimeError("pymunk lists bodies out of insertion order: unsupported")
         # cars' records first, in insertion order; the static body's record is zero
-        self._records = np.zeros((len(ids), 3))
-        self._car_records = self._records[: n * c].reshape(n, c, 3)
+        self._angles = self.pymunk_angles
+        self._fields, width = (_VEL_SPIN, 3) if self._angles else (_VEL, 2)
+        self._records = np.zeros((len(ids), width))
+        self._car_records = self._records[: n * c].reshape(n, c, width)
         self._set = pb.Buffer()
         self._set.set_float_buf(self._records)
         order = np.argsort(ids)  # body id -> flat car index (-1: the static body)
@@ -161,7 +172,8 @@ class BatchGame:
         self.x = np.zeros((n, c))
         self.y = np.zeros((n, c))
         self.heading = np.zeros((n, c))
-        # pymunk's bodies, mirrored: x, y in the space's frame and the angle, its numbers exactly
+        # pymunk's bodies, mirrored: x, y in the space's frame (and the angle with
+        # pymunk_angles), its numbers exactly
         self._px = np.repeat(self.offset[:, :1] + (x0 + 1.0), c, axis=1)
         self._py = np.repeat(self.offset[:, 1:] + (y0 + 1.0), c, axis=1)
         self._angle = np.zeros((n, c))
@@ -199,13 +211,15 @@ class BatchGame:
     # ---- state in and out ---------------------------------------------------------------
     def poses(self) -> np.ndarray:
         """The cars' poses read back from pymunk, (n, cars, 3): x, y in the space's frame
-        (the arena's plus ``offset``), angle. A restarted arena's bodies reach its start (and
+        (the arena's plus ``offset``) and the body's angle (with ``pymunk_angles``; else the
+        heading, which pymunk does not hold). A restarted arena's bodies reach its start (and
         its first move) at the next step."""
         buf = pb.Buffer()
         pb.get_space_bodies(self.space, _POSE, buf)
         data = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 3)
         data = data[: self.n * self.n_cars].reshape(self.n, self.n_cars, 3)
-        return np.stack([data[..., 1], data[..., 2], data[..., 0]], axis=-1)
+        angle = data[..., 0] if self._angles else self.heading
+        return np.stack([data[..., 1], data[..., 2], angle], axis=-1)
 
     def reset(
         self,
@@ -255,8 +269,10 @@ class BatchGame:
         step lands on start + move within ulps (no call into pymunk per body)."""
         rows = np.flatnonzero(self._restarted)
         self._restarted[rows] = False
-        body = np.stack([self._px[rows], self._py[rows], self._angle[rows]], axis=-1)
-        self._car_records[rows] += (self._start[rows] - body) * (1.0 / self.config.dt)
+        rec = self._car_records
+        body = [self._px[rows], self._py[rows], self._angle[rows]][: rec.shape[-1]]
+        start = self._start[rows, :, : rec.shape[-1]]
+        rec[rows] += (start - np.stack(body, axis=-1)) * (1.0 / self.config.dt)
 
     def _assign(self) -> None:
         """Each pursuer chases its nearest live evader; each evader watches its nearest live
@@ -317,19 +333,22 @@ class BatchGame:
         rec = self._car_records  # the velocities go straight into pymunk's records
         vx = np.multiply(v, cos_c, out=rec[..., 0])
         vy = np.multiply(v, sin_c, out=rec[..., 1])
-        spin = rec[..., 2]
-        spin[...] = w
+        if self._angles:
+            rec[..., 2] = w
         if self._restarted.any():
             self._jump()
-        pb.set_space_bodies(self.space, _VEL, self._set)
+        pb.set_space_bodies(self.space, self._fields, self._set)
         self.space.step(dt)  # the physics: one space.step for every arena
-        # pymunk's kinematic integration, mirrored: p + v dt, angle + w dt
+        # pymunk's kinematic integration, mirrored: p + v dt (angle + w dt)
         self._px += vx * dt
         self._py += vy * dt
-        self._angle += spin * dt
         self.x = self._px - self._oxc
         self.y = self._py - self._oyc
-        self.heading = self._angle.copy()
+        if self._angles:
+            self._angle += rec[..., 2] * dt
+            self.heading = self._angle.copy()
+        else:  # the same operation, on numpy's own headings
+            self.heading += w * dt
         self._cos = cos_c * cos_h - sin_c * sin_h
         self._sin = sin_c * cos_h + cos_c * sin_h
         self.turn = w
