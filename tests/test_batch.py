@@ -204,6 +204,28 @@ def test_bad_steering_is_named():
         BatchGame(twocars.make_config("experiment"), 2)
 
 
+def test_bad_restarts_are_named_and_change_nothing():
+    cfg = twocars.make_config()
+    game = BatchGame(cfg, 3)
+    game.reset(rng=np.random.default_rng(0))
+    before = game.observe()
+    pose = sample_poses(cfg, np.random.default_rng(1), 2)
+    with pytest.raises(ValueError, match=r"shape \(k, 2, 3\)"):
+        game.reset_poses(pose, np.array([0]))
+    with pytest.raises(ValueError, match=r"in \[0, 3\)"):
+        game.reset_poses(pose, np.array([0, 3]))
+    bad = pose.copy()
+    bad[1, 0, 2] = np.nan
+    with pytest.raises(ValueError, match="finite"):
+        game.reset_poses(bad, np.array([0, 1]))
+    start = sample_start(cfg, np.random.default_rng(2))
+    with pytest.raises(ValueError, match="unknown.*'pursuer_9'"):
+        game.reset([{**start, "pursuer_9": (1.0, 1.0, 0.0)}], mask=np.array([1, 0, 0]))
+    with pytest.raises(ValueError, match="outside the arena"):
+        game.reset([{**start, "evader_0": (-5.0, 50.0, 0.0)}], mask=np.array([1, 0, 0]))
+    assert np.array_equal(game.observe(), before)
+
+
 def test_batched_evaluation_gives_the_same_outcomes():
     cfg = twocars.make_config()
     rng = np.random.default_rng(1)

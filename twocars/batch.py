@@ -54,7 +54,7 @@ from twocars.arena import EVADER, PURSUER, _sensor
 from twocars.config import GameConfig
 from twocars.observation import ARRAY, index, rate_bound, relative
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
-from twocars.starts import Start, sample_poses
+from twocars.starts import Start, sample_poses, validate_start
 
 CAPTURED, REACHED, LEFT, TIME_OUT, OPPONENTS_OUT = 1, 2, 3, 4, 5
 OUTCOMES = {0: None, CAPTURED: "captured", REACHED: "reached_target", LEFT: "left_arena",
@@ -238,13 +238,27 @@ class BatchGame:
             return
         if len(starts) != len(which):
             raise ValueError(f"{len(which)} arenas to reset, {len(starts)} starts given")
+        starts = [validate_start(self.config, start) for start in starts]
         self.reset_poses(start_poses(self.config, starts), which)
 
     def reset_poses(self, pose: np.ndarray, which: np.ndarray) -> None:
         """Restart arenas ``which`` (indices) with the cars at ``pose`` (k, cars, 3): x, y,
         heading in the arena frame."""
+        which = np.asarray(which, dtype=np.intp)
+        pose = np.asarray(pose, dtype=np.float64)
+        if which.ndim != 1 or pose.shape != (len(which), self.n_cars, 3):
+            raise ValueError(
+                f"reset_poses takes k arena indices and poses of shape (k, {self.n_cars}, 3), "
+                f"got indices of shape {which.shape} and poses of shape {pose.shape}"
+            )
         if len(which) == 0:
             return
+        if which.min() < 0 or which.max() >= self.n:
+            raise ValueError(
+                f"arena indices must be in [0, {self.n}), got {which.min()}..{which.max()}"
+            )
+        if not np.isfinite(pose).all():
+            raise ValueError("reset poses must be finite")
         x, y, heading = pose[..., 0], pose[..., 1], pose[..., 2]
         self.x[which], self.y[which], self.heading[which] = x, y, heading
         self._restarted[which] = True  # pymunk's bodies get there with the next step
@@ -259,9 +273,9 @@ class BatchGame:
             self._assign()  # the other arenas keep their opponents
         if self._before is not None:  # the restarted arenas' distances only
             d0, t0 = self._before
-            d0[which] = self._pair_distance(which)
+            d0[which] = self._pair_distance(x, y, which)
             if t0 is not None:
-                t0[which] = self._target_distance(which)
+                t0[which] = self._target_distance(x, y)
 
     def _jump(self) -> None:
         """Move the bodies of the arenas restarted since the last step to their starts with
@@ -269,10 +283,9 @@ class BatchGame:
         step lands on start + move within ulps (no call into pymunk per body)."""
         rows = np.flatnonzero(self._restarted)
         self._restarted[rows] = False
-        rec = self._car_records
-        body = [self._px[rows], self._py[rows], self._angle[rows]][: rec.shape[-1]]
-        start = self._start[rows, :, : rec.shape[-1]]
-        rec[rows] += (start - np.stack(body, axis=-1)) * (1.0 / self.config.dt)
+        body = [self._px[rows], self._py[rows]] + ([self._angle[rows]] if self._angles else [])
+        start = self._start[rows, :, : len(body)]
+        self._car_records[rows] += (start - np.stack(body, axis=-1)) * (1.0 / self.config.dt)
 
     def _assign(self) -> None:
         """Each pursuer chases its nearest live evader; each evader watches its nearest live
@@ -317,7 +330,10 @@ class BatchGame:
             raise ValueError(f"steering of arena {bad[0]}, {cfg.agents[bad[1]]} is not finite")
         playing = self.alive.copy()
         if self._before is None:  # distances to the opponents before the step
-            self._before = (self._pair_distance(), self._target_distance())
+            self._before = (
+                self._pair_distance(self.x, self.y),
+                self._target_distance(self.x, self.y),
+            )
         d0, t0 = self._before
         dt = cfg.dt
         w = self._max_turn * np.clip(steering, -1.0, 1.0)  # Eqs 19-20
@@ -422,18 +438,19 @@ class BatchGame:
             xp=ARRAY, trig=(cos, sin, opp(cos), opp(sin)), opponents=opp,
         ))  # fmt: skip
 
-    def _pair_distance(self, rows: Any = slice(None)) -> np.ndarray:
-        """Each car's distance to its current opponent, (arenas, cars)."""
-        x, y = self.x[rows], self.y[rows]
-        ox, oy = self._opponents(x, rows), self._opponents(y, rows)
-        return np.sqrt((ox - x) ** 2 + (oy - y) ** 2)
+    def _pair_distance(self, x: np.ndarray, y: np.ndarray, rows: Any = slice(None)) -> np.ndarray:
+        """Each car's distance to its current opponent, (arenas, cars), for the cars of arenas
+        ``rows`` at ``x``, ``y``."""
+        dx, dy = self._opponents(x, rows) - x, self._opponents(y, rows) - y
+        return np.sqrt(dx * dx + dy * dy)
 
-    def _target_distance(self, rows: Any = slice(None)) -> np.ndarray | None:
+    def _target_distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
+        """Each car's distance to the target (None without one)."""
         if self.config.target is None:
             return None
         tx, ty = self.config.target
-        x, y = self.x[rows], self.y[rows]
-        return np.sqrt((tx - x) ** 2 + (ty - y) ** 2)
+        dx, dy = tx - x, ty - y
+        return np.sqrt(dx * dx + dy * dy)
 
     def _contacts(self) -> np.ndarray:
         """This step's car contacts from pymunk's arbiters, (evader, pursuer) pairs of flat car
