@@ -128,6 +128,17 @@ def test_a_restarted_arena_plays_as_a_fresh_one():
     assert played.over()[1] and played.over()[2]
 
 
+@pytest.mark.parametrize("bound", [1e-12, 1e-5, 0.0103, 0.1])
+def test_half_turn_series_are_as_long_as_the_bound_needs(bound):
+    from twocars.batch import _half_turn, _series
+
+    half = np.linspace(-bound, bound, 20001)
+    cos, sin, sinc = _half_turn(half, _series(bound))
+    assert np.abs(cos - np.cos(half)).max() <= 2.3e-16  # within an ulp of np.cos, np.sin
+    assert np.abs(sin - np.sin(half)).max() <= 2.3e-16 * bound
+    assert _series(0.2) is None  # np.cos beyond the series' range
+
+
 @pytest.mark.parametrize("turn_rate", [None, 4.0])  # Taylor series / np.cos of the half turns
 def test_headings_cos_sin_by_angle_addition_stay_exact(turn_rate):
     kwargs = {} if turn_rate is None else {"pursuer_turn_rate": turn_rate, "evader_turn_rate": 4.0}

@@ -11,14 +11,16 @@ step) -- no Python callback per contact.
 The positions are mirrored in numpy: pymunk integrates a kinematic body as ``p + v dt``,
 and ``BatchGame`` applies the same float operations to the same numbers, so its arrays
 equal pymunk's bodies (``poses()`` reads them back; a test checks they agree bit for bit)
-without a read per step. The headings are numpy's: pymunk's contacts of a disc do not depend
-on its angle, and an angle costs Chipmunk a sin and a cos per body per step
-(``BatchGame.pymunk_angles`` gives them to pymunk too, as angular velocities). Restarts go in the same way, with no call into pymunk
-per body: a restarted arena's observation starts from its start pose at once, and at the
-next step its bodies get (start - body) / dt more velocity, which lands them on start +
-move within ulps (tested: a restarted arena plays as a fresh one). The headings' cosines
-and sines are carried along by angle addition with the half turns' Taylor series (no np.cos
-per step; they stay within 1e-14 of np.cos over a whole game, tested).
+without a read per step. Restarts go in the same way, with no call into pymunk per body: a
+restarted arena's observation starts from its start pose at once, and at the next step its
+bodies get (start - body) / dt more velocity, which lands them on start + move within ulps
+(tested: a restarted arena plays as a fresh one).
+
+The headings are numpy's: pymunk's contacts of a disc do not depend on its angle, and an
+angle costs Chipmunk a sin and a cos per body per step (``BatchGame.pymunk_angles`` gives
+them to pymunk too, as angular velocities). Their cosines and sines are carried along by
+angle addition with the half turns' Taylor series (no np.cos per step; they stay within
+1e-14 of np.cos over a whole game, tested).
 
 The game is the single env's: the same Eqs 19-20 steering with exact arc integration, the
 same observation kernel (``twocars.observation.relative`` with ``xp=ARRAY``, run once per
@@ -402,8 +404,8 @@ class BatchGame:
             hit = np.zeros(self.n, dtype=bool)
             hit[out // self.n_cars] = True
             rows = np.flatnonzero(hit)  # the arenas where a car went out, once each
-            left = live[rows]
-            evaders, pursuers = _any_car(left[:, n_p:]), _any_car(left[:, :n_p])
+            still = live[rows]
+            evaders, pursuers = _any_car(still[:, n_p:]), _any_car(still[:, :n_p])
             over = evaders != pursuers  # one side left (both gone: decided before)
             ended, no_evader = rows[over], pursuers[over]
             decided = np.where(
@@ -412,7 +414,7 @@ class BatchGame:
                 np.where(self._captures[ended] > 0, CAPTURED, OPPONENTS_OUT),
             )
             code = np.where(no_evader, decided, OPPONENTS_OUT)[:, None]
-            outcome[ended] = np.where(left[over], code, outcome[ended])
+            outcome[ended] = np.where(still[over], code, outcome[ended])
             live[ended] = False
         limit = cfg.max_cycles if max_cycles is None else max_cycles
         late = np.flatnonzero(self.steps >= limit)
@@ -540,6 +542,8 @@ def _series(bound: float) -> tuple[list[float], list[float]] | None:
 
 def _horner(h2: np.ndarray, coefficients: list[float]) -> np.ndarray:
     """sum_k (-1)**k coefficients[k] * h2**k."""
+    if len(coefficients) == 1:
+        return np.full_like(h2, coefficients[0])
     acc = coefficients[-1] * h2
     for a in coefficients[-2:0:-1]:
         acc = (a - acc) * h2
