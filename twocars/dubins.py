@@ -129,12 +129,17 @@ def best_cs_inside_batch(
         lo = theta - sigma * (math.pi / 2)  # the start's angle
         if sigma < 0:
             lo = lo - alpha  # the end's: the swept range is [end, start]
-        for k in range(4):  # the circle's extreme points the arc sweeps
-            d = k * math.pi / 2
-            swept = _mod_tau(d - lo) <= alpha
-            px = cx + radius * round(math.cos(d))
-            py = cy + radius * round(math.sin(d))
-            inside &= ~swept | ((x0 <= px) & (px <= x1) & (y0 <= py) & (py <= y1))
+        # the circle's extreme points (angles 0, pi/2, pi, 3 pi/2) the arc sweeps
+        x_in, y_in = (x0 <= cx) & (cx <= x1), (y0 <= cy) & (cy <= y1)
+        right, top, left, bottom = cx + radius, cy + radius, cx - radius, cy - radius
+        extreme_in = (
+            (x0 <= right) & (right <= x1) & y_in,
+            x_in & (y0 <= top) & (top <= y1),
+            (x0 <= left) & (left <= x1) & y_in,
+            x_in & (y0 <= bottom) & (bottom <= y1),
+        )
+        for k, point_in in enumerate(extreme_in):
+            inside &= (_mod_tau(k * math.pi / 2 - lo) > alpha) | point_in  # not swept, or in
         options.append((length, alpha, inside))
     (la, aa, ia), (lb, ab, ib) = options
     take_b = np.where(ia == ib, lb < la, ib)  # an arc inside first, then the shorter
