@@ -266,6 +266,29 @@ def test_vector_env_from_make_vec_with_next_step_autoreset():
     env.close()
 
 
+def test_vector_envs_with_the_same_seed_play_the_same_games():
+    from twocars.sb3 import BatchedVecEnv
+
+    actions = np.random.default_rng(0).uniform(-1, 1, (150, 16, 1)).astype(np.float32)
+
+    def play(env, first):  # the first observations, then observations and rewards
+        steps = [env.step(a) for a in actions]
+        return np.stack([first] + [o for o, *_ in steps]), np.stack([r for _, r, *_ in steps])
+
+    def gym_run(seed):
+        env = PursuerVectorEnv(num_envs=16)
+        return play(env, env.reset(seed=seed)[0])
+
+    def sb3_run(seed):
+        env = BatchedVecEnv(16, seed=seed)
+        return play(env, env.reset())
+
+    for run in (gym_run, sb3_run):
+        (obs, rewards), (again, rewards_again) = run(3), run(3)
+        assert np.array_equal(obs, again) and np.array_equal(rewards, rewards_again)
+        assert not np.array_equal(obs[0], run(4)[0][0])
+
+
 def test_vector_env_matches_the_single_view():
     vec = PursuerVectorEnv(num_envs=2)
     single = gymnasium.make("twocars/Pursuer-v0")
