@@ -443,17 +443,15 @@ class BatchGame:
 
     def _pair_distance(self, x: np.ndarray, y: np.ndarray, rows: Any = slice(None)) -> np.ndarray:
         """Each car's distance to its current opponent, (arenas, cars), for the cars of arenas
-        ``rows`` at ``x``, ``y``."""
-        dx, dy = self._opponents(x, rows) - x, self._opponents(y, rows) - y
-        return np.sqrt(dx * dx + dy * dy)
+        ``rows`` at ``x``, ``y``: the kernel's own norm, so that it matches its distances."""
+        return ARRAY.hypot(self._opponents(x, rows) - x, self._opponents(y, rows) - y)
 
     def _target_distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
         """Each car's distance to the target (None without one)."""
         if self.config.target is None:
             return None
         tx, ty = self.config.target
-        dx, dy = tx - x, ty - y
-        return np.sqrt(dx * dx + dy * dy)
+        return ARRAY.hypot(tx - x, ty - y)  # the kernel's own norm
 
     def _contacts(self) -> np.ndarray:
         """This step's car contacts from pymunk's arbiters, (evader, pursuer) pairs of flat car
