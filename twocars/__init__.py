@@ -10,8 +10,8 @@ from typing import Any
 
 import gymnasium
 import pettingzoo
-from pettingzoo.utils.conversions import parallel_to_aec
 
+from twocars.aec import aec_env
 from twocars.config import PRESETS, GameConfig, make_config
 from twocars.env import PursuitEvasionEnv
 from twocars.starts import NAMED_STARTS, PAPER_TEST_START
@@ -36,8 +36,9 @@ def parallel_env(**kwargs: Any) -> PursuitEvasionEnv:
 
 
 def env(**kwargs: Any) -> Any:
-    """The AEC env, through PettingZoo's ``parallel_to_aec``."""
-    return parallel_to_aec(parallel_env(**kwargs))
+    """The AEC env, through PettingZoo's ``parallel_to_aec`` (each action checked on its
+    agent's turn: ``twocars.aec``)."""
+    return aec_env(parallel_env(**kwargs))
 
 
 def _register() -> None:

@@ -46,6 +46,8 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import math
+import numbers
+import os
 from typing import Any
 
 import numpy as np
@@ -56,7 +58,7 @@ from twocars.arena import EVADER, PURSUER, _sensor
 from twocars.config import GameConfig
 from twocars.observation import ARRAY, index, rate_bound, relative
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
-from twocars.starts import Start, sample_poses, validate_start
+from twocars.starts import Start, sample_poses, validate_start, wrap_headings
 
 CAPTURED, REACHED, LEFT, TIME_OUT, OPPONENTS_OUT = 1, 2, 3, 4, 5
 OUTCOMES = {0: None, CAPTURED: "captured", REACHED: "reached_target", LEFT: "left_arena",
@@ -99,6 +101,23 @@ def keep_freed_memory() -> bool:
 
 
 _MALLOC_TUNED = False
+_BYTES_PER_CAR = 6000  # measured: 3.6-4.6 KB per car (pymunk's body and shape, the arrays)
+
+
+def _memory_limit() -> float:
+    try:
+        return 0.5 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # not a POSIX system: 8 GiB
+        return 8.0 * 2**30
+
+
+_MEMORY_LIMIT = _memory_limit()
+
+
+def _bytes_needed(config: GameConfig, n: int) -> float:
+    """A generous estimate of the memory of ``n`` arenas (the pairing arrays grow as P x E)."""
+    cars = config.n_pursuers + config.n_evaders
+    return n * (cars * _BYTES_PER_CAR + 64.0 * config.n_pursuers * config.n_evaders)
 
 
 class BatchGame:
@@ -121,8 +140,16 @@ class BatchGame:
     def __init__(self, config: GameConfig, n: int) -> None:
         if config.realistic:
             raise ValueError("batched arenas play the ideal game: turn the realism options off")
-        if n < 1:
-            raise ValueError(f"the number of arenas must be >= 1, got {n}")
+        if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
+            raise ValueError(f"the number of arenas must be an integer >= 1, got {n!r}")
+        n = int(n)
+        need = _bytes_needed(config, n)
+        if need > _MEMORY_LIMIT:
+            raise ValueError(
+                f"{n} arenas of {config.n_pursuers} pursuers and {config.n_evaders} evaders "
+                f"need about {need / 2**30:.1f} GiB, more than {_MEMORY_LIMIT / 2**30:.1f} GiB "
+                "(half this machine's memory): use fewer arenas"
+            )
         self.config, self.n = config, n
         if self.tune_malloc:
             keep_freed_memory()
@@ -180,6 +207,8 @@ class BatchGame:
         self._py = np.repeat(self.offset[:, 1:] + (y0 + 1.0), c, axis=1)
         self._angle = np.zeros((n, c))
         self._restarted = np.zeros(n, dtype=bool)  # since the last step: pymunk's bodies to move
+        self._started = np.zeros(n, dtype=bool)  # reset at least once
+        self._ready = False  # every arena has been reset
         self._start = np.zeros((n, c, 3))  # their starts: x, y in the space's frame, angle
         self._start_offset = np.concatenate([self.offset, np.zeros((n, 1))], axis=1)[:, None]
         self.turn = np.zeros((n, c))
@@ -231,12 +260,28 @@ class BatchGame:
         """Restart the arenas of ``mask`` (default all) from ``starts`` (one per restarted
         arena, each ``{agent: (x, y, heading)}``) or from the seeded bulk sampler
         (``twocars.starts.sample_poses``)."""
-        mask = np.ones(self.n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
+        if mask is None:
+            mask = np.ones(self.n, dtype=bool)
+        else:
+            mask = np.asarray(mask)
+            binary = mask.dtype == bool or (
+                mask.dtype.kind in "iu" and ((mask == 0) | (mask == 1)).all()
+            )
+            if mask.shape != (self.n,) or not binary:
+                raise ValueError(
+                    f"the reset mask must be a bool array of shape ({self.n},), got "
+                    f"{mask.dtype} of shape {mask.shape}"
+                )
+            mask = mask.astype(bool)
         which = np.flatnonzero(mask)
         if starts is None:
             rng = rng if rng is not None else np.random.default_rng()
             self.reset_poses(sample_poses(self.config, rng, len(which)), which)
             return
+        if isinstance(starts, str | dict):
+            raise ValueError(
+                f"starts must be a list of starts, one per arena to reset, got {starts!r}"
+            )
         if len(starts) != len(which):
             raise ValueError(f"{len(which)} arenas to reset, {len(starts)} starts given")
         starts = [validate_start(self.config, start) for start in starts]
@@ -258,11 +303,29 @@ class BatchGame:
             raise ValueError(
                 f"arena indices must be in [0, {self.n}), got {which.min()}..{which.max()}"
             )
+        if len(np.unique(which)) != len(which):
+            raise ValueError(f"arena indices to reset must be distinct, got {which.tolist()}")
         if not np.isfinite(pose).all():
             raise ValueError("reset poses must be finite")
-        x, y, heading = pose[..., 0], pose[..., 1], pose[..., 2]
+        x, y = pose[..., 0], pose[..., 1]
+        x0, y0, x1, y1 = self._bounds
+        inside = (x > x0) & (x < x1) & (y > y0) & (y < y1)
+        if not inside.all():
+            a, i = np.argwhere(~inside)[0]
+            raise ValueError(
+                f"reset pose of {self.config.agents[i]} in arena {which[a]}, "
+                f"{(float(x[a, i]), float(y[a, i]))}, is outside the arena {self.config.arena}"
+            )
+        given = pose[..., 2]
+        heading = wrap_headings(given)
+        if heading is not given:  # some headings were wrapped
+            pose = pose.copy()
+            pose[..., 2] = heading
         self.x[which], self.y[which], self.heading[which] = x, y, heading
         self._restarted[which] = True  # pymunk's bodies get there with the next step
+        if not self._ready:
+            self._started[which] = True
+            self._ready = bool(self._started.all())
         self._start[which] = pose + self._start_offset[which]
         self._cos[which], self._sin[which] = np.cos(heading), np.sin(heading)
         self.turn[which] = 0.0
@@ -325,6 +388,12 @@ class BatchGame:
         error) for one dt. Returns (obs, rewards, terminated, truncated, outcome) arrays of
         shape (n, cars); ``outcome`` codes are ``OUTCOMES`` (0: still playing)."""
         cfg = self.config
+        if not self._ready:
+            never = np.flatnonzero(~self._started)
+            raise RuntimeError(
+                f"step() before reset(): arenas {never[:5].tolist()}{'...' * (len(never) > 5)} "
+                "have no game yet; call reset() first"
+            )
         steering = np.asarray(steering, dtype=np.float64)
         if steering.shape != self.x.shape:
             raise ValueError(f"steering must have shape {self.x.shape}, got {steering.shape}")

@@ -9,8 +9,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
+
+MAX_CARS = 32
+"""Most cars in one game (pursuers and evaders together)."""
 
 Point = tuple[float, float]
 Rect = tuple[float, float, float, float]
@@ -83,8 +89,19 @@ class GameConfig:
     def __post_init__(self) -> None:
         for name in ("n_pursuers", "n_evaders", "max_cycles", "eps_dot_filter"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+            object.__setattr__(self, name, int(value))  # numpy integers as plain ints
+        if self.n_pursuers + self.n_evaders > MAX_CARS:
+            raise ValueError(
+                f"{self.n_pursuers} pursuers and {self.n_evaders} evaders make "
+                f"{self.n_pursuers + self.n_evaders} cars, more than MAX_CARS = {MAX_CARS}: "
+                "starts are drawn by rejection (conditions 1-2 hold for a vanishing share of "
+                "draws as cars are added) and batched arenas pair every pursuer with every "
+                "evader"
+            )
+        if type(self.actuator_lag) is not bool:
+            raise ValueError(f"actuator_lag must be True or False, got {self.actuator_lag!r}")
         for name in (
             "pursuer_speed",
             "pursuer_turn_rate",
@@ -110,6 +127,7 @@ class GameConfig:
         _finite("packet_loss", self.packet_loss)
         if not 0.0 <= self.packet_loss < 1.0:
             raise ValueError(f"packet_loss must be in [0, 1), got {self.packet_loss!r}")
+        _pair("dt_range", self.dt_range, 2)
         lo, hi = self.dt_range
         if not (0 < lo <= self.dt <= hi):
             raise ValueError(f"dt_range {self.dt_range} must hold dt ({self.dt}) with 0 < low")
@@ -120,19 +138,13 @@ class GameConfig:
                     f"reward_far ({self.reward_far}) must exceed capture_radius "
                     f"({self.capture_radius})"
                 )
-        if len(self.arena) != 4:
-            raise ValueError(f"arena must be (x_min, y_min, x_max, y_max), got {self.arena!r}")
-        for v in self.arena:
-            _finite("arena", v)
+        _pair("arena", self.arena, 4)
         x0, y0, x1, y1 = self.arena
         if x1 <= x0 or y1 <= y0:
             raise ValueError(f"arena must have x_max > x_min and y_max > y_min, got {self.arena}")
         if self.target is not None:
-            if len(self.target) != 2:
-                raise ValueError(f"target must be (x, y) or None, got {self.target!r}")
+            _pair("target", self.target, 2)
             tx, ty = self.target
-            _finite("target", tx)
-            _finite("target", ty)
             if not (x0 < tx < x1 and y0 < ty < y1):
                 raise ValueError(f"target {self.target} lies outside the arena {self.arena}")
         if 2 * self.start_margin >= min(x1 - x0, y1 - y0):
@@ -199,14 +211,24 @@ class GameConfig:
         if unknown:
             raise ValueError(f"unknown config keys {unknown}; valid keys: {list(FIELDS)}")
         for key in ("arena", "target", "dt_range"):
-            if isinstance(kwargs.get(key), list):
+            if isinstance(kwargs.get(key), list | np.ndarray):
                 kwargs[key] = tuple(kwargs[key])
         return cls(**kwargs)
 
 
 def _finite(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
+
+
+def _pair(name: str, value: Any, size: int) -> None:
+    """``value`` is a tuple of ``size`` finite numbers (the shapes of arena, target, ranges)."""
+    shape = {2: "(x, y)" if name == "target" else "(low, high)", 4: "(x_min, y_min, x_max, y_max)"}
+    if not isinstance(value, tuple) or len(value) != size:
+        extra = " or None" if name == "target" else ""
+        raise ValueError(f"{name} must be {shape[size]}{extra}, got {value!r}")
+    for v in value:
+        _finite(name, v)
 
 
 def _positive(name: str, value: Any) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -132,6 +133,8 @@ class PursuitEvasionEnv(ParallelEnv):
         start_filter: StartFilter | None = None,
         **overrides: Any,
     ) -> None:
+        if max_cycles is not None:  # a config field like any other: validated there
+            overrides["max_cycles"] = max_cycles
         if config is None:
             config = make_config(preset, **overrides)
         elif overrides:
@@ -142,7 +145,7 @@ class PursuitEvasionEnv(ParallelEnv):
             )
         self.config = config
         self.render_mode = render_mode
-        self.max_cycles = config.max_cycles if max_cycles is None else int(max_cycles)
+        self.max_cycles = config.max_cycles
         self.start_filter = start_filter
         self.possible_agents = config.agents
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
@@ -191,6 +194,11 @@ class PursuitEvasionEnv(ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         if seed is not None:
             self._rng = np.random.default_rng(seed)
+        if options is not None and not isinstance(options, Mapping):
+            raise ValueError(
+                f"reset options must be a dict such as {{'initial_state': 'paper_test'}}, "
+                f"got {options!r}"
+            )
         options = dict(options or {})
         initial = options.pop("initial_state", None)
         if options:  # the ecosystem's checkers pass arbitrary options: warn, do not fail
@@ -235,7 +243,7 @@ class PursuitEvasionEnv(ParallelEnv):
         steering = self._steering
         for i in playing:
             a = actions.get(names[i])
-            if type(a) is np.ndarray and a.shape == (1,):
+            if type(a) is np.ndarray and a.shape == (1,) and a.dtype.kind == "f":
                 v = float(a[0])
                 steering[i] = v if -1.0 <= v <= 1.0 else _steering(names[i], v)
             else:
@@ -484,20 +492,25 @@ class PursuitEvasionEnv(ParallelEnv):
         return state
 
 
+def check_action(agent: str, action: Any) -> float:
+    """The steering of ``agent``'s ``action`` in [-1, 1]; a bad action raises ``ValueError``
+    naming the agent (the parallel env's own check, for wrappers)."""
+    return _steering(agent, action)
+
+
 def _steering(name: str, a: Any) -> float:
-    """The action ``a`` of ``name`` as a float in [-1, 1]; bad input raises ``ValueError``."""
-    if type(a) is np.ndarray and a.shape == (1,):
-        v = float(a[0])
-    else:
-        try:
-            arr = None if a is None else np.asarray(a, dtype=np.float64)
-        except (TypeError, ValueError):
-            arr = None
-        if arr is None or arr.size != 1 or arr.ndim > 1:
-            raise ValueError(
-                f"action for agent {name!r} must be a steering value of shape (1,), got {a!r}"
-            )
-        v = float(arr.reshape(-1)[0])
+    """The action ``a`` of ``name`` as a float in [-1, 1]; bad input raises ``ValueError``:
+    anything but a real number of shape (1,) or () (strings, bytes, booleans and complex
+    numbers included), NaN or infinite values."""
+    try:
+        arr = None if a is None or isinstance(a, str | bytes) else np.asarray(a)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.dtype.kind not in "fiu" or arr.size != 1 or arr.ndim > 1:
+        raise ValueError(
+            f"action for agent {name!r} must be a real steering value of shape (1,), got {a!r}"
+        )
+    v = float(arr.reshape(-1)[0])
     if not math.isfinite(v):
         raise ValueError(f"action for agent {name!r} is not finite: {v}")
     return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v

@@ -62,6 +62,13 @@ def meets_conditions(config: GameConfig, start: Start) -> bool:
     return True
 
 
+HOPELESS = 1_000_000
+"""Car poses drawn with no start found after which a sampler gives up: conditions 1-2 hold
+for a share of draws that falls fast with the number of cars (measured: 0.22 for 1v1,
+0.022 for 3v2, 3e-4 for 5v5, none in 200,000 draws for 8v8). The error then comes in well
+under a second."""
+
+
 def sample_start(
     config: GameConfig,
     rng: np.random.Generator,
@@ -72,8 +79,10 @@ def sample_start(
     """Draw a start meeting conditions 1-2 and ``accept`` (condition 3), by rejection.
 
     Candidates (uniform positions inside the margins, uniform headings) are drawn ``batch``
-    at a time and tried in order, so a seed always gives the same start.
+    at a time and tried in order, so a seed always gives the same start. At most
+    ``max_tries`` candidates, and ``HOPELESS`` car poses, are drawn.
     """
+    max_tries = min(max_tries, max(batch, HOPELESS // len(config.agents)))
     x0, y0, x1, y1 = config.arena
     m = config.start_margin
     names = config.agents
@@ -88,11 +97,14 @@ def sample_start(
     raise _no_start(config, max_tries)
 
 
-def _no_start(config: GameConfig, tries: int) -> RuntimeError:
+def _no_start(config: GameConfig, tries: int, found: int = 0) -> RuntimeError:
+    met = "no start" if found == 0 else f"only {found} starts"
     return RuntimeError(
-        f"no start met the conditions in {tries} draws: the arena {config.arena} may be "
+        f"{met} met the conditions in {tries} draws: the arena {config.arena} may be "
         f"too small for {config.n_pursuers} pursuers and {config.n_evaders} evaders with "
-        f"start_margin={config.start_margin} and start_min_distance={config.start_min_distance}"
+        f"start_margin={config.start_margin} and start_min_distance={config.start_min_distance} "
+        "(conditions 1-2 hold for a share of random draws that falls fast with the number of "
+        "cars); use fewer cars, smaller margins, or give the starts (initial_state)"
     )
 
 
@@ -130,18 +142,21 @@ def sample_poses(
     m = config.start_margin
     low = np.array([x0 + m, y0 + m, -math.pi])
     span = np.array([x1 - x0 - 2 * m, y1 - y0 - 2 * m, 2 * math.pi])
-    found = [np.empty((0, len(config.agents), 3))]
-    count, tries, chunk = 0, 0, max(64, 4 * n)
+    cars = len(config.agents)
+    largest = max(64, min(1 << 16, (1 << 20) // cars))  # candidates per draw
+    found = [np.empty((0, cars, 3))]
+    count, tries, chunk = 0, 0, min(largest, max(64, 4 * n))
     while count < n:
-        if tries >= max_tries:
-            raise _no_start(config, tries)
-        draws = low + span * rng.random((chunk, len(config.agents), 3))
+        # give up when out of draws, or when the share found so far cannot reach n in time
+        if tries >= max_tries or (tries * cars >= HOPELESS and n * tries > max_tries * count):
+            raise _no_start(config, tries, count)
+        draws = low + span * rng.random((chunk, cars, 3))
         good = draws[conditions_batch(config, draws)]
         found.append(good)
         count += len(good)
         tries += chunk
         rate = max(count / tries, 1e-4)  # size the next chunk to what is missing
-        chunk = int(min(1 << 16, max(64, 1.2 * (n - count) / rate)))
+        chunk = int(min(largest, max(64, 1.2 * (n - count) / rate)))
     return np.concatenate(found)[:n]
 
 
@@ -171,6 +186,22 @@ class StartPool:
         return out
 
 
+def wrap_heading(heading: float) -> float:
+    """A finite heading in [-pi, pi]: one outside is wrapped by the IEEE remainder of 2 pi
+    (exact); one inside is kept bit for bit."""
+    return heading if -math.pi <= heading <= math.pi else math.remainder(heading, 2 * math.pi)
+
+
+def wrap_headings(heading: np.ndarray) -> np.ndarray:
+    """``wrap_heading`` of every entry of a finite array (the same numbers)."""
+    outside = np.abs(heading) > math.pi
+    if not outside.any():
+        return heading
+    heading = heading.copy()
+    heading[outside] = [math.remainder(h, 2 * math.pi) for h in heading[outside]]
+    return heading
+
+
 def validate_start(config: GameConfig, start: Mapping[str, object] | str) -> Start:
     """Check a user-given start (or a named one): every agent once, finite, inside the arena."""
     if isinstance(start, str):
@@ -198,6 +229,7 @@ def validate_start(config: GameConfig, start: Mapping[str, object] | str) -> Sta
             ) from None
         if not all(math.isfinite(v) for v in (x, y, th)):
             raise ValueError(f"initial_state[{name!r}] is not finite: {(x, y, th)}")
+        th = wrap_heading(th)
         if not (x0 < x < x1 and y0 < y < y1):
             raise ValueError(
                 f"initial_state[{name!r}] = {(x, y)} is outside the arena {config.arena}"

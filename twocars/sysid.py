@@ -133,6 +133,10 @@ def read_log(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         if missing:
             raise ValueError(f"{path}: missing columns {missing}; a log has {list(COLUMNS)}")
         rows = list(reader)
+    for k, row in enumerate(rows, start=2):  # line 1 is the header
+        short = [c for c in COLUMNS if row.get(c) is None]
+        if short:
+            raise ValueError(f"{path}: line {k} is short: no value for columns {short}")
     out = {}
     for c in COLUMNS:
         try:

@@ -11,6 +11,7 @@ and returns its first observation with reward 0. ``infos`` holds, per game, ``ou
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -46,6 +47,7 @@ class PursuerVectorEnv(VectorEnv):
         self._scripted = [others.get(a) for a in self.config.agents]
         self._starts = StartPool(self.config, np.random.default_rng(), max(self.num_envs, 1024))
         self._done = np.zeros(self.num_envs, dtype=bool)
+        self._reset_done = False
         self._obs = np.zeros((self.num_envs, self.game.n_cars, len(low)), np.float32)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -55,17 +57,28 @@ class PursuerVectorEnv(VectorEnv):
         everyone = np.arange(self.num_envs)
         if starts is None:
             self.game.reset_poses(self._starts.take(self.num_envs), everyone)
-        else:
-            starts = [starts] * self.num_envs if isinstance(starts, dict) else list(starts)
+        else:  # one start (a dict or a named one) for every game, or a list of one per game
+            one = isinstance(starts, str | Mapping)
+            starts = [starts] * self.num_envs if one else list(starts)
             self.game.reset(starts)
+        self._reset_done = True
         self._done[:] = False
         self._obs = self.game.observe()
         return self._obs[:, 0].copy(), {}
 
     def step(self, actions: np.ndarray):
-        actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs, -1)
-        if actions.shape[1] != 1:
-            raise ValueError(f"actions must have shape ({self.num_envs}, 1), got {actions.shape}")
+        if not self._reset_done:
+            raise RuntimeError("step() before reset(): call reset() first")
+        actions = np.asarray(actions)
+        if (
+            actions.shape not in ((self.num_envs,), (self.num_envs, 1))
+            or actions.dtype.kind not in "fiu"
+        ):
+            raise ValueError(
+                f"actions must be real numbers of shape ({self.num_envs}, 1) or "
+                f"({self.num_envs},), got {actions.dtype} of shape {actions.shape}"
+            )
+        actions = actions.astype(np.float64).reshape(self.num_envs, 1)
         steering = steer_many(self._scripted[1:], self._obs[:, 1:], self.game.alive[:, 1:])
         steering = np.concatenate([np.zeros((self.num_envs, 1)), steering], axis=1)
         steering[:, 0] = actions[:, 0]
