@@ -80,7 +80,8 @@ class BatchedFACL(ImprovedFACL):
     ) -> TrainingReport:
         """Play ``games`` games from ``starts`` (then from the sampler seeded with ``seed``),
         ``arenas`` at a time, driving every car of the agent's role, learning every step."""
-        from twocars.batch import OUTCOMES, BatchGame, steer_many
+        from twocars.batch import BatchGame, steer_many
+        from twocars.outcomes import OUTCOMES
 
         cfg, p = self.config, self.params
         names = cfg.agents

@@ -8,7 +8,8 @@ import pytest
 
 import twocars
 from benchmarks.evaluate import play_games, play_games_batched
-from twocars.batch import OUTCOMES, BatchGame
+from twocars.batch import BatchGame
+from twocars.outcomes import OUTCOMES
 from twocars.policies import pure_pursuit, seek_target
 from twocars.starts import sample_poses, sample_start
 from twocars.vector import PursuerVectorEnv

@@ -14,11 +14,13 @@ import pettingzoo
 from twocars.aec import aec_env
 from twocars.config import PRESETS, GameConfig, make_config
 from twocars.env import PursuitEvasionEnv
+from twocars.outcomes import OUTCOMES
 from twocars.starts import NAMED_STARTS, PAPER_TEST_START
 
 __version__ = "0.1.0"
 __all__ = [
     "NAMED_STARTS",
+    "OUTCOMES",
     "PAPER_TEST_START",
     "PRESETS",
     "GameConfig",

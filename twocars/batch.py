@@ -57,12 +57,10 @@ import pymunk.batch as pb
 from twocars.arena import EVADER, PURSUER, _sensor
 from twocars.config import GameConfig
 from twocars.observation import ARRAY, index, rate_bound, relative
+from twocars.outcomes import CAPTURED, LEFT, OPPONENTS_OUT, REACHED, TIME_OUT
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
 from twocars.starts import Start, sample_poses, validate_start, wrap_headings
 
-CAPTURED, REACHED, LEFT, TIME_OUT, OPPONENTS_OUT = 1, 2, 3, 4, 5
-OUTCOMES = {0: None, CAPTURED: "captured", REACHED: "reached_target", LEFT: "left_arena",
-            TIME_OUT: "time_out", OPPONENTS_OUT: "opponents_out"}  # fmt: skip
 _VEL = pb.BodyFields.VELOCITY  # record: vx, vy
 _VEL_SPIN = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY  # record: vx, vy, w
 _POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE  # record: angle, x, y
