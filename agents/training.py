@@ -19,6 +19,7 @@ from tqdm.auto import tqdm
 import twocars
 from agents.base import Agent
 from twocars.config import GameConfig
+from twocars.outcomes import OUTCOMES
 from twocars.starts import Start, StartFilter, sample_start
 
 Policy = Callable[[np.ndarray], float]
@@ -110,7 +111,7 @@ def train_online(
                     obs[name], a, rewards[name], next_obs[name], terms[name], truncs[name]
                 )
                 if name in learners and (terms[name] or truncs[name]):
-                    outcome = infos[name]["outcome"]
+                    outcome = OUTCOMES[infos[name]["outcome"]]
                     report.outcomes[outcome] = report.outcomes.get(outcome, 0) + 1
             obs = next_obs
             report.env_steps += 1

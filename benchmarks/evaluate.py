@@ -10,6 +10,7 @@ import numpy as np
 import twocars
 from agents.training import draw_starts
 from twocars.config import GameConfig
+from twocars.outcomes import OUTCOMES
 from twocars.starts import Start, StartFilter
 
 Policy = Callable[[np.ndarray], float]
@@ -38,9 +39,19 @@ def play_games(
             obs, _, terms, truncs, infos = env.step(actions)
             for a, info in infos.items():
                 if terms[a] or truncs[a]:
-                    outcomes[a] = info
+                    outcomes[a] = ending(info)
         games.append({"outcomes": outcomes, "steps": env._arena.steps})
     return games
+
+
+def ending(info: Mapping[str, Any]) -> dict[str, Any]:
+    """How a car's game ended, from its final info: the outcome's name, the time (s) and the
+    point (the interception point for a capture), as plain JSON-ready values."""
+    return {
+        "outcome": OUTCOMES[int(info["outcome"])],
+        "time": float(info["time"]),
+        "point": (float(info["point"][0]), float(info["point"][1])),
+    }
 
 
 def play(
@@ -85,7 +96,7 @@ def trajectory(config: GameConfig, policies: Mapping[str, Policy], start: Start)
         for a, info in infos.items():
             paths[a].append(info["pose"][:2])
             if terms[a] or truncs[a]:
-                final[a] = info
+                final[a] = ending(info)
     return {"paths": {a: np.array(p) for a, p in paths.items()}, "final": final}
 
 
@@ -105,7 +116,6 @@ def play_games_batched(
     """``play_games`` on batched arenas (``twocars.batch``): every start at once, the same
     outcomes as the single env."""
     from twocars.batch import BatchGame, steer_many
-    from twocars.outcomes import OUTCOMES
 
     game = BatchGame(config, len(starts))
     game.reset(list(starts))

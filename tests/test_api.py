@@ -14,6 +14,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test, render_test
 
 import twocars
+from twocars.outcomes import OUTCOMES
 from twocars.single_agent import EvaderEnv, PursuerEnv
 
 
@@ -82,7 +83,7 @@ def test_max_cycles_is_read_at_step_time():
     for _ in range(5):
         _, _, terms, truncs, infos = env.step({a: np.zeros(1, np.float32) for a in env.agents})
     assert truncs == {"pursuer_0": True, "evader_0": True} and not any(terms.values())
-    assert infos["evader_0"]["outcome"] == "time_out" and env.agents == []
+    assert OUTCOMES[infos["evader_0"]["outcome"]] == "time_out" and env.agents == []
 
 
 @pytest.mark.parametrize("cls", [PursuerEnv, EvaderEnv])
@@ -116,7 +117,7 @@ def test_gymnasium_views_play_whole_episodes():
     while not done:
         obs, reward, term, trunc, info = env.step(np.array([0.0], np.float32))
         done, steps = term or trunc, steps + 1
-    assert info["outcome"] in {"reached_target", "captured", "left_arena", "time_out"}
+    assert OUTCOMES[info["outcome"]] in {"reached_target", "captured", "left_arena", "time_out"}
 
 
 def test_envs_are_picklable_and_continue_identically():

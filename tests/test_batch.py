@@ -9,7 +9,6 @@ import pytest
 import twocars
 from benchmarks.evaluate import play_games, play_games_batched
 from twocars.batch import BatchGame
-from twocars.outcomes import OUTCOMES
 from twocars.policies import pure_pursuit, seek_target
 from twocars.starts import sample_poses, sample_start
 from twocars.vector import PursuerVectorEnv
@@ -49,7 +48,7 @@ def test_batched_arenas_reproduce_the_single_env(kwargs):
                 assert rewards[name] == pytest.approx(b_rewards[a, i], abs=1e-7)
                 assert terms[name] == b_terms[a, i] and truncs[name] == b_truncs[a, i]
                 if terms[name] or truncs[name]:
-                    assert infos[name]["outcome"] == OUTCOMES[int(b_outcome[a, i])]
+                    assert infos[name]["outcome"] == int(b_outcome[a, i])
             k += 1
 
 

@@ -120,15 +120,22 @@ def test_batched_facl_errors():
     assert BatchedFACL.unsupported(twocars.make_config("experiment"), "pursuer")
 
 
-def test_play_picks_batched_arenas_with_the_same_outcomes(starts):
+def test_play_picks_batched_arenas_with_the_same_outcomes(starts, monkeypatch):
+    import benchmarks.evaluate as evaluate
+
     _, evaluation = starts
     agent = make_agent("facl_improved", CFG)
     policies = {"pursuer_0": agent, "evader_0": seek_target(CFG)}
+    batched_games, calls = evaluate.play_games_batched, []
+    monkeypatch.setattr(
+        evaluate, "play_games_batched", lambda *a: calls.append(a) or batched_games(*a)
+    )
     batched, single = play(CFG, policies, evaluation), play_games(CFG, policies, evaluation)
-    assert "pose" in single[0]["outcomes"]["evader_0"]  # the single env's info ...
-    assert "pose" not in batched[0]["outcomes"]["evader_0"]  # ... so play did batch
+    assert len(calls) == 1  # play did batch
     for s, b in zip(single, batched, strict=True):
-        assert s["outcomes"]["evader_0"]["outcome"] == b["outcomes"]["evader_0"]["outcome"]
+        one, many = s["outcomes"]["evader_0"], b["outcomes"]["evader_0"]
+        assert one["outcome"] == many["outcome"] and one["time"] == pytest.approx(many["time"])
+        assert one["point"] == pytest.approx(many["point"])
         assert s["steps"] == b["steps"]
 
 

@@ -10,6 +10,7 @@ from conftest import play, steer
 
 import twocars
 from twocars.observation import NAMES, index
+from twocars.outcomes import OUTCOMES
 from twocars.policies import default_evader, pure_pursuit
 from twocars.wrappers import DiscreteSteering, DiscreteSteeringParallel
 
@@ -54,8 +55,11 @@ def test_unknown_missing_and_finished_agents(env):
     e.reset(options={"initial_state": start})
     e.step({a: steer(0) for a in e.agents})
     assert e.agents == ["pursuer_0", "evader_1"]
-    with pytest.raises(ValueError, match="finished agent 'evader_0'"):
-        e.step({"pursuer_0": steer(0), "evader_1": steer(0), "evader_0": steer(0)})
+    # an action for a finished agent is ignored (PettingZoo's aec_to_parallel does the same)
+    obs, *_ = e.step({"pursuer_0": steer(0), "evader_1": steer(0), "evader_0": steer(1)})
+    assert sorted(obs) == ["evader_1", "pursuer_0"]
+    with pytest.raises(ValueError, match="evader_0.*not finite"):  # ... but still checked
+        e.step({"pursuer_0": steer(0), "evader_1": steer(0), "evader_0": steer(np.nan)})
 
 
 def test_out_of_range_actions_are_clipped():
@@ -159,7 +163,7 @@ def test_two_pursuers_and_three_versus_two():
                 for a in terms:
                     if terms[a] or truncs[a]:
                         assert "outcome" in infos[a] and a not in env.agents
-                        outcomes.append(infos[a]["outcome"])
+                        outcomes.append(OUTCOMES[infos[a]["outcome"]])
             assert all(k >= 1 for k in pursuers_seen)
         assert "captured" in outcomes
 
@@ -168,7 +172,7 @@ def test_classic_game_without_target():
     env = twocars.parallel_env(preset="classic")
     policies = {"pursuer_0": pure_pursuit(env.config), "evader_0": default_evader(env.config)}
     steps, infos = play(env, policies, seed=1)
-    assert infos["evader_0"]["outcome"] in {"captured", "left_arena", "time_out"}
+    assert OUTCOMES[infos["evader_0"]["outcome"]] in {"captured", "left_arena", "time_out"}
     obs, _ = env.reset(seed=2)
     assert obs["evader_0"][index("target_distance")[0]] == 0.0
 

@@ -11,6 +11,7 @@ from conftest import play, steer
 import twocars
 from twocars.arena import Arena
 from twocars.dubins import best_cs_inside
+from twocars.outcomes import OUTCOMES
 from twocars.policies import pure_pursuit, seek_target
 
 BIG = (0.0, 0.0, 2000.0, 2000.0)
@@ -54,8 +55,8 @@ def test_capture_exactly_when_the_discs_touch():
             assert gap >= 10.0 and not any(terms.values())
     assert gap < 10.0
     assert terms == {"pursuer_0": True, "evader_0": True}
-    assert infos["evader_0"]["outcome"] == "captured"
-    assert infos["pursuer_0"]["outcome"] == "captured"
+    assert OUTCOMES[infos["evader_0"]["outcome"]] == "captured"
+    assert OUTCOMES[infos["pursuer_0"]["outcome"]] == "captured"
     assert infos["pursuer_0"]["point"] == pytest.approx(infos["evader_0"]["pose"][:2])
     assert infos["evader_0"]["time"] == pytest.approx(k_capture * 0.09)
     assert rewards["pursuer_0"] > 1.0 and rewards["evader_0"] < -0.5
@@ -71,7 +72,7 @@ def test_the_target_is_reached():
         obs, rewards, terms, _, infos = env.step({a: steer(0.0) for a in env.agents})
         k += 1
     # the evader's disc touches the target's when its centre is within 5 + 5 px of (200, 113)
-    assert infos["evader_0"]["outcome"] == "reached_target"
+    assert OUTCOMES[infos["evader_0"]["outcome"]] == "reached_target"
     assert k == math.floor((50.0 - 10.0) / (11.235 * 0.09)) + 1
     assert rewards["evader_0"] > 0.9
 
@@ -84,10 +85,10 @@ def test_leaving_the_arena_ends_the_game_for_that_car():
     while env.agents:
         _, rewards, terms, _, infos = env.step({a: steer(0.0) for a in env.agents})
         xs.append(infos["pursuer_0"]["pose"][0])
-    assert infos["pursuer_0"]["outcome"] == "left_arena"
+    assert OUTCOMES[infos["pursuer_0"]["outcome"]] == "left_arena"
     assert xs[-2] <= 223.0 < xs[-1]  # ends as the centre crosses x_max
     assert rewards["pursuer_0"] < 0
-    assert infos["evader_0"]["outcome"] == "opponents_out"
+    assert OUTCOMES[infos["evader_0"]["outcome"]] == "opponents_out"
 
 
 def test_scripted_evader_reaches_the_target_from_anywhere(rng):
@@ -104,7 +105,7 @@ def test_scripted_evader_reaches_the_target_from_anywhere(rng):
         tried += 1
         start = {"pursuer_0": (12.0, 26.0, math.pi), "evader_0": (x, y, th)}
         _, infos = play(env, policies, options={"initial_state": start})
-        assert infos["evader_0"]["outcome"] == "reached_target", (x, y, th)
+        assert OUTCOMES[infos["evader_0"]["outcome"]] == "reached_target", (x, y, th)
     assert tried > 60
 
 
@@ -112,7 +113,7 @@ def test_pure_pursuit_from_the_paper_test_start():
     env = twocars.parallel_env()
     policies = {"pursuer_0": pure_pursuit(env.config), "evader_0": seek_target(env.config)}
     _, infos = play(env, policies, options={"initial_state": "paper_test"})
-    assert infos["pursuer_0"]["outcome"] == "captured"
+    assert OUTCOMES[infos["pursuer_0"]["outcome"]] == "captured"
     assert np.hypot(*(np.array(infos["pursuer_0"]["point"]) - (129.0, 112.0))) < 2.0
     assert infos["pursuer_0"]["time"] == pytest.approx(7.0, abs=0.15)
 

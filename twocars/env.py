@@ -14,12 +14,14 @@ from pettingzoo import ParallelEnv
 from twocars.arena import Arena, Events
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds, index, rate_bound, relative
+from twocars.outcomes import PLAYING, outcome_code
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
-from twocars.starts import Start, StartFilter, sample_start, validate_start
+from twocars.starts import Start, StartFilter, sample_start, validate_start, wrap_heading
 
 _F32 = np.float32
 _D, _T, _EPS_DOT = (int(k) for k in index("distance", "target_distance", "eps_dot"))
 End = tuple[str, tuple[float, float]]  # (outcome, point) of a car whose game ended
+FINISHED_AGENTS = ("remove", "keep")
 
 
 class PursuitEvasionEnv(ParallelEnv):
@@ -38,14 +40,18 @@ class PursuitEvasionEnv(ParallelEnv):
     ``pursuer_0 .. pursuer_{P-1}`` then ``evader_0 .. evader_{E-1}``. Each pursuer chases the
     nearest live evader; each evader watches its nearest live pursuer. A captured, arrived or
     departed evader leaves ``agents``; a pursuer stays while an evader remains (unless it
-    leaves the arena). For an evader that no learner drives, ``twocars.policies.seek_target``
+    leaves the arena). With ``finished_agents="keep"`` every car stays in ``agents`` until
+    the game ends (for SuperSuit's vector envs and shared-policy trainers): a finished car
+    gets a zero observation and zero reward, its actions are ignored, and every car gets
+    its done flag when the game ends. For an evader that no learner drives, ``twocars.policies.seek_target``
     is the paper's law (``flee`` without a target).
 
     ## Action Space
     ``Box(-1, 1, (1,), float32)`` per agent: the steering delta, +1 turning left (counter-
     clockwise) at the car's maximum rate. Finite values outside [-1, 1] are clipped. NaN or
-    infinite values, a wrong shape, a missing action, or an action for an unknown or finished
-    agent raise ``ValueError`` naming the agent. ``twocars.wrappers.DiscreteSteering`` gives
+    infinite values, strings, booleans, complex numbers, a wrong shape, a missing action, or
+    an action for an unknown agent raise ``ValueError`` naming the agent. An action for an
+    agent that has finished is checked and ignored (as PettingZoo's ``aec_to_parallel``). ``twocars.wrappers.DiscreteSteering`` gives
     a discrete set of steering values.
 
     ## Observation Space
@@ -91,15 +97,27 @@ class PursuitEvasionEnv(ParallelEnv):
     Termination (the game is decided for that agent): an evader is captured, reaches the
     target or leaves the arena; a pursuer leaves the arena; the remaining agents when no
     evader (or no pursuer) is left. Truncation: every remaining agent after ``max_cycles``
-    steps (time out). The final info of an agent holds ``outcome`` (``"captured"``,
-    ``"reached_target"``, ``"left_arena"``, ``"time_out"``, ``"opponents_out"``), ``time``
-    (s) and ``point`` (the evader's position for a capture, else the car's own). Every info
-    holds ``pose`` = (x, y, heading) in px and rad.
+    steps (time out).
+
+    ## Info
+    Every info of every agent, at reset and at every step, has the same keys and types (so
+    that TorchRL, Tianshou and Gymnasium's vector envs can stack them):
+
+    | key | type | meaning |
+    |---|---|---|
+    | ``pose`` | float64 (3,) | x, y (px), heading (rad) |
+    | ``outcome`` | int | ``twocars.OUTCOMES[code]``: 0 playing, 1 captured, 2 reached_target, 3 left_arena, 4 time_out, 5 opponents_out |
+    | ``time`` | float | game time, s |
+    | ``point`` | float64 (2,) | the interception point (the evader's position) for a capture, else the car's own position (never NaN) |
+
+    ## State
+    ``state()`` (``state_space``, float32): every car's (x, y, heading, alive) in agent order,
+    then the target's (x, y) when the game has one: for centralised critics (MAPPO, MASAC).
 
     ## Arguments
     ``PursuitEvasionEnv(config=None, *, preset="paper", render_mode=None, max_cycles=None,
-    start_filter=None, **overrides)``: any ``GameConfig`` field as an override
-    (``n_pursuers=2``, ``target=None``, ...). ``preset="experiment"`` adds the robots'
+    start_filter=None, finished_agents="remove", **overrides)``: any ``GameConfig`` field as
+    an override (``n_pursuers=2``, ``target=None``, ...; ``max_cycles`` is one). ``preset="experiment"`` adds the robots'
     camera noise, jittered steps, lost packets, actuator lag and eps_dot filter (each also a
     field of its own, drawn from the generator of ``reset(seed=...)``). ``render_mode``:
     ``"human"`` or ``"rgb_array"`` (pygame-ce, ``pip install twocars[render]``).
@@ -131,8 +149,13 @@ class PursuitEvasionEnv(ParallelEnv):
         render_mode: str | None = None,
         max_cycles: int | None = None,
         start_filter: StartFilter | None = None,
+        finished_agents: str = "remove",
         **overrides: Any,
     ) -> None:
+        if finished_agents not in FINISHED_AGENTS:
+            raise ValueError(
+                f"finished_agents must be one of {FINISHED_AGENTS}, got {finished_agents!r}"
+            )
         if max_cycles is not None:  # a config field like any other: validated there
             overrides["max_cycles"] = max_cycles
         if config is None:
@@ -147,6 +170,8 @@ class PursuitEvasionEnv(ParallelEnv):
         self.render_mode = render_mode
         self.max_cycles = config.max_cycles
         self.start_filter = start_filter
+        self.finished_agents = finished_agents
+        self._keep = finished_agents == "keep"
         self.possible_agents = config.agents
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
         low, high = bounds(config)
@@ -157,7 +182,10 @@ class PursuitEvasionEnv(ParallelEnv):
             a: spaces.Box(-1.0, 1.0, (1,), dtype=_F32) for a in self.possible_agents
         }
         self.agents: list[str] = []
+        self.state_space = _state_space(config)
         self._arena = Arena(config)
+        self._zero_obs = np.zeros(len(low), dtype=_F32)
+        self._final: dict[str, tuple[dict[str, Any], bool]] = {}  # keep: finished cars' ends
         self._rng = np.random.default_rng()
         self._n_p = config.n_pursuers
         self._names = self.possible_agents
@@ -225,7 +253,9 @@ class PursuitEvasionEnv(ParallelEnv):
             obs = self._observe_realistic(list(range(len(self._names))), self._raw, fresh=True)
         else:
             obs = {a: np.array(self._raw[i], dtype=_F32) for i, a in enumerate(self._names)}
-        infos = {a: {"pose": self._arena.pose(i)} for i, a in enumerate(self._names)}
+        self._final = {}
+        x, y, heading = self._arena.x, self._arena.y, self._arena.heading
+        infos = {a: _info(x[i], y[i], heading[i], 0.0) for i, a in enumerate(self._names)}
         if self.render_mode == "human":
             self.render()
         return obs, infos
@@ -237,7 +267,7 @@ class PursuitEvasionEnv(ParallelEnv):
         if not agents:
             raise RuntimeError("step() on a finished game: call reset() first")
         arena, names = self._arena, self._names
-        if len(actions) != len(agents):
+        if len(actions) != len(arena.live):
             self._check_action_keys(actions)
         playing = arena.live[:]
         steering = self._steering
@@ -273,7 +303,8 @@ class PursuitEvasionEnv(ParallelEnv):
         ended = {} if events is None else self._apply_events(events, rewards)
         if arena.steps >= self.max_cycles:  # time limit: truncation, not termination
             self._time_out(rewards, ended)
-        infos = {names[i]: {"pose": (x[i], y[i], heading[i])} for i in playing}
+        t = arena.time
+        infos = {names[i]: _info(x[i], y[i], heading[i], t) for i in playing}
         if ended:
             terminations, truncations = self._finish(playing, ended, infos)
         else:
@@ -286,9 +317,38 @@ class PursuitEvasionEnv(ParallelEnv):
             obs = self._observe_realistic(playing, raw)
         else:
             obs = {names[i]: np.array(raw[i], dtype=_F32) for i in playing}
+        if self._keep:
+            self._keep_finished(obs, rewards, terminations, truncations, infos, ended)
         if self.render_mode is not None:
             self._record_and_show()
         return obs, rewards, terminations, truncations, infos
+
+    def _keep_finished(
+        self,
+        obs: dict[str, np.ndarray],
+        rewards: dict[str, float],
+        terminations: dict[str, bool],
+        truncations: dict[str, bool],
+        infos: dict[str, dict[str, Any]],
+        ended: dict[int, End],
+    ) -> None:
+        """``finished_agents="keep"``: every car stays in ``agents`` until the game ends. A car
+        that finished gets its step's result with done flags held back, then a zero
+        observation, zero reward and its final info; at the game's end every car gets its
+        done flag (terminated if its game was decided, truncated at the time out)."""
+        names, final = self._names, self._final
+        over = not self._arena.live
+        for i in ended:
+            name = names[i]
+            final[name] = (infos[name], terminations[name])
+        for name, (info, decided) in final.items():
+            if name not in obs:  # finished in an earlier step
+                obs[name] = self._zero_obs.copy()
+                rewards[name] = 0.0
+                infos[name] = info
+            terminations[name] = over and decided
+            truncations[name] = over and not decided
+        self.agents = [] if over else list(names)
 
     def _record_and_show(self) -> None:
         if self._renderer is not None:
@@ -370,7 +430,8 @@ class PursuitEvasionEnv(ParallelEnv):
             terminations[name] = end is not None and end[0] != "time_out"
             truncations[name] = end is not None and end[0] == "time_out"
             if end is not None:
-                infos[name].update(outcome=end[0], point=end[1], time=arena.time)
+                info = infos[name]
+                info["outcome"], info["point"] = outcome_code(end[0]), np.array(end[1])
                 arena.remove(i)
         self.agents = [names[i] for i in arena.live]
         return terminations, truncations
@@ -381,12 +442,17 @@ class PursuitEvasionEnv(ParallelEnv):
         return "captured" if self._captures else "opponents_out"
 
     def _check_action_keys(self, actions: dict[str, Any]) -> None:
-        for name in actions:
+        """Every playing agent has an action; an action for a finished agent is checked and
+        ignored (as PettingZoo's ``aec_to_parallel`` does); an unknown name raises."""
+        playing = [self._names[i] for i in self._arena.live]
+        for name, action in actions.items():
             if name not in self.agent_name_mapping:
-                raise ValueError(f"action for unknown agent {name!r}; agents are {self.agents}")
-            if name not in self.agents:
-                raise ValueError(f"action for finished agent {name!r}; agents are {self.agents}")
-        missing = [a for a in self.agents if a not in actions]
+                raise ValueError(
+                    f"action for unknown agent {name!r}; agents are {self.possible_agents}"
+                )
+            if name not in playing and action is not None:
+                _steering(name, action)  # a bad value is an error even when ignored
+        missing = [a for a in playing if a not in actions]
         if missing:
             raise ValueError(f"missing actions for agents {missing}")
 
@@ -466,8 +532,21 @@ class PursuitEvasionEnv(ParallelEnv):
             obs[name] = values.copy()
         return obs
 
+    # ---- global state (centralised critics) ----------------------------------------------
+    def state(self) -> np.ndarray:
+        """The whole game (``state_space``): every car's (x, y, heading, alive) in agent order,
+        then the target's (x, y) when the game has one; float32."""
+        a, live = self._arena, set(self._arena.live)
+        values: list[float] = []
+        for i in range(len(self._names)):
+            values += [a.x[i], a.y[i], wrap_heading(a.heading[i]), float(i in live)]
+        if self._target is not None:
+            values += list(self._target)
+        return np.array(values, dtype=_F32)
+
     # ---- rendering ----------------------------------------------------------------------
-    def render(self) -> np.ndarray | None:
+    def render(self, *_: Any, **__: Any) -> np.ndarray | None:
+        """The frame of ``render_mode`` (positional arguments, as RLlib passes, are ignored)."""
         if self.render_mode is None:
             return None
         if self._renderer is None:
@@ -490,6 +569,32 @@ class PursuitEvasionEnv(ParallelEnv):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+
+def _info(x: float, y: float, heading: float, time: float) -> dict[str, Any]:
+    """The info of a car still playing (the schema every info has). Its ``point`` is its own
+    position: not NaN, which PettingZoo's ``seed_test`` (``np.allclose``) and Tianshou's
+    buffer (``MalformedBufferError``) both refuse."""
+    return {
+        "pose": np.array((x, y, heading)),
+        "outcome": PLAYING,
+        "time": time,
+        "point": np.array((x, y)),
+    }
+
+
+def _state_space(config: GameConfig) -> spaces.Box:
+    low, high = bounds(config)
+    x, y, heading = (int(k) for k in index("x", "y", "heading"))
+    car_low = [low[x], low[y], -math.pi, 0.0]
+    car_high = [high[x], high[y], math.pi, 1.0]
+    n = len(config.agents)
+    target = [] if config.target is None else list(config.target)
+    return spaces.Box(
+        np.array(car_low * n + target, dtype=_F32),
+        np.array(car_high * n + target, dtype=_F32),
+        dtype=_F32,
+    )
 
 
 def check_action(agent: str, action: Any) -> float:

@@ -23,7 +23,6 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from twocars.batch import BatchGame, start_poses, steer_many
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds
-from twocars.outcomes import OUTCOMES
 from twocars.policies import Policy
 from twocars.single_agent import scripted_policies
 from twocars.starts import Start, StartPool
@@ -94,7 +93,7 @@ class BatchedVecEnv(VecEnv):
                 infos[i] = {
                     "terminal_observation": last[i],
                     "TimeLimit.truncated": bool(truncated[i, car]),
-                    "outcome": OUTCOMES[int(outcome[i, car])],
+                    "outcome": int(outcome[i, car]),  # a code of twocars.OUTCOMES
                 }
             fresh = np.flatnonzero(done)
             self._restart(fresh)

@@ -7,7 +7,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from pettingzoo.utils.wrappers import BaseParallelWrapper
+from pettingzoo import AECEnv, ParallelEnv
+from pettingzoo.utils.wrappers import BaseParallelWrapper, BaseWrapper
 
 
 def steering_levels(n: int) -> np.ndarray:
@@ -30,7 +31,20 @@ def _level(levels: np.ndarray, action: Any, who: str) -> np.ndarray:
 
 
 class DiscreteSteering(gym.ActionWrapper):
-    """A Gymnasium view with ``Discrete(n)`` actions: action k steers ``levels[k]``."""
+    """``Discrete(n)`` actions: action k steers ``levels[k]``. Wraps a Gymnasium view; given
+    a PettingZoo parallel env it returns ``DiscreteSteeringParallel``, given an AEC env
+    ``DiscreteSteeringAEC``."""
+
+    def __new__(cls, env: Any, n: int = 5) -> Any:
+        if isinstance(env, ParallelEnv):
+            return DiscreteSteeringParallel(env, n)
+        if isinstance(env, AECEnv):
+            return DiscreteSteeringAEC(env, n)
+        if not isinstance(env, gym.Env):
+            raise TypeError(
+                f"DiscreteSteering wraps a Gymnasium env or a PettingZoo env, got {type(env)}"
+            )
+        return super().__new__(cls)
 
     def __init__(self, env: gym.Env, n: int = 5) -> None:
         super().__init__(env)
@@ -56,3 +70,21 @@ class DiscreteSteeringParallel(BaseParallelWrapper):
 
     def step(self, actions: dict[str, Any]) -> Any:
         return self.env.step({a: _level(self.levels, k, repr(a)) for a, k in actions.items()})
+
+
+class DiscreteSteeringAEC(BaseWrapper):
+    """The AEC env with ``Discrete(n)`` actions for every agent (``None`` for a dead step)."""
+
+    def __init__(self, env: Any, n: int = 5) -> None:
+        super().__init__(env)
+        self.levels = steering_levels(n)
+        self._spaces = {a: spaces.Discrete(n) for a in env.possible_agents}
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        if agent not in self._spaces:
+            raise ValueError(f"unknown agent {agent!r}; agents are {list(self._spaces)}")
+        return self._spaces[agent]
+
+    def step(self, action: Any) -> None:
+        who = repr(self.env.agent_selection)
+        self.env.step(None if action is None else _level(self.levels, action, who))
