@@ -28,7 +28,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from agents.base import Agent
+from agents.base import Agent, check_counter, check_types
 from agents.fuzzy import FuzzySystem, Partition
 from agents.registry import register
 from twocars.config import GameConfig
@@ -90,6 +90,7 @@ class FACLParams:
     order), 'zeros', or 'seek' (an evader's: turn to the first input at full rate)."""
 
     def __post_init__(self) -> None:
+        check_types(self)
         if len(self.inputs) != len(self.spans) or not self.inputs:
             raise ValueError(f"inputs {self.inputs} and spans {self.spans} must pair up")
         index(*self.inputs)  # names must exist
@@ -299,7 +300,7 @@ class FACL(Agent):
                 raise ValueError(f"{key} must be a finite array of shape {shape}, got {a.shape}")
         self.chi = arrays["chi"].astype(np.float64).reshape(-1).tolist()
         self.zeta = arrays["zeta"].astype(np.float64).reshape(-1).tolist()
-        self.games_played = int(arrays["games_played"])
+        self.games_played = check_counter("games_played", arrays["games_played"])
         self.actor_learning = self.games_played >= self.params.critic_games
 
 

@@ -57,8 +57,8 @@ class BatchedFACL(ImprovedFACL):
         **params: Any,
     ) -> None:
         super().__init__(config, role, seed, **params)
-        if int(arenas) < 1:
-            raise ValueError(f"arenas must be >= 1, got {arenas}")
+        if isinstance(arenas, bool) or not isinstance(arenas, int | np.integer) or arenas < 1:
+            raise ValueError(f"arenas must be an integer >= 1, got {arenas!r}")
         self.arenas = int(arenas)
 
     @classmethod

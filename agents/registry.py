@@ -11,6 +11,10 @@ A third-party package plugs in with, in its ``pyproject.toml``::
 
     [project.entry-points."twocars.agents"]
     mine = "mypackage.agents:Mine"
+
+Naming a class imports its module, which runs that module's code: a plug-in's by design.
+An agent file's header is only looked up among registered names and entry points
+(``agents.base.Agent.load``), never imported as a ``"module:Class"`` spec.
 """
 
 from __future__ import annotations
@@ -75,8 +79,10 @@ def available() -> list[str]:
     return sorted(set(_REGISTRY) | set(_entry_points()))
 
 
-def agent_class(name: str) -> type[Agent]:
-    """The class for a registered name, an entry point or a ``"module:Class"`` spec."""
+def agent_class(name: str, specs: bool = True) -> type[Agent]:
+    """The class for a registered name, an entry point or (when ``specs``) a
+    ``"module:Class"`` spec. ``specs=False`` (agent files' headers) imports only what is
+    registered or installed as an entry point."""
     if name in _REGISTRY:
         found = _REGISTRY[name]
         if isinstance(found, str):
@@ -88,8 +94,10 @@ def agent_class(name: str) -> type[Agent]:
         cls = _load_spec(plugins[name])
         _REGISTRY[name] = cls
         return cls
-    if ":" in name:
+    if ":" in name and specs:
         return _load_spec(name)
+    if not specs:
+        raise ValueError(f"unknown agent {name!r}; registered agents: {available()}")
     raise ValueError(f"unknown agent {name!r}; valid agents: {available()} or 'module:Class'")
 
 

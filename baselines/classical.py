@@ -40,6 +40,9 @@ class ProportionalNavigation(PolicyAgent):
     def __init__(
         self, config: GameConfig, role: str = "pursuer", gain: float = 3.0, pursuit: float = 0.3
     ):
+        for key, value in (("gain", gain), ("pursuit", pursuit)):
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise TypeError(f"{key} must be a number, got {value!r}")
         self.gain, self.pursuit = float(gain), float(pursuit)
         super().__init__(config, role)
 

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.base import Agent
+from agents.base import Agent, check_counter, check_types
 from agents.registry import register
 from twocars.config import GameConfig
 from twocars.observation import index
@@ -50,6 +50,7 @@ class QParams:
     """'eq45': Eq. 45 from the observed distances; 'env': the env's reward."""
 
     def __post_init__(self) -> None:
+        check_types(self)
         if len(self.inputs) != len(self.spans) or not self.inputs:
             raise ValueError(f"inputs {self.inputs} and spans {self.spans} must pair up")
         index(*self.inputs)
@@ -198,4 +199,4 @@ class QLearning(Agent):
         if q.shape != self.table.shape or not np.all(np.isfinite(q)):
             raise ValueError(f"q must be a finite array of shape {self.table.shape}, got {q.shape}")
         self.q = q.reshape(-1, self.params.n_actions).astype(np.float64).tolist()
-        self.games_played = int(arrays["games_played"])
+        self.games_played = check_counter("games_played", arrays["games_played"])

@@ -74,13 +74,13 @@ def test_ppo_trains_improves_saves_and_loads(tmp_path, capturable_starts):
         CFG, {"pursuer_0": agent, "evader_0": seek_target(CFG)}, capturable_starts["eval"]
     )
     assert trained["capture_rate"] > base["capture_rate"]
-    agent.save(tmp_path / "ppo.zip")
-    loaded = PPOAgent.load(tmp_path / "ppo.zip", CFG)
+    agent.save(tmp_path / "ppo.npz")
+    loaded = PPOAgent.load(tmp_path / "ppo.npz")
     obs, _ = twocars.parallel_env().reset(options={"initial_state": "paper_test"})
     assert loaded.act(obs["pursuer_0"]) == agent.act(obs["pursuer_0"])
-    (tmp_path / "bad.zip").write_bytes(b"garbage")
+    (tmp_path / "bad.npz").write_bytes(b"garbage")
     with pytest.raises(AgentFileError):
-        PPOAgent.load(tmp_path / "bad.zip", CFG)
+        PPOAgent.load(tmp_path / "bad.npz")
     with pytest.raises(ValueError, match="one car"):
         PPOAgent(CFG.replace(n_pursuers=2))
 
