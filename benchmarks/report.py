@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import warnings
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,13 @@ COLUMNS = (
     ("train_wall_time_s", "train time (s)", "{:.1f}"),
     ("env_steps", "env-steps", "{:.0f}"),
 )
+
+
+def figure(value: Any) -> float:
+    """A record's figure as a float: ``null`` (or anything not a number) is missing, NaN."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return float("nan")
+    return float(value)
 
 
 def summarise_runs(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -44,7 +52,7 @@ def summarise_runs(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "failed": failed[key],
         }
         for metric, _, _ in COLUMNS:
-            row[metric] = aggregate([float(r["metrics"][metric]) for r in runs])
+            row[metric] = aggregate([figure(r["metrics"].get(metric)) for r in runs])
         rows.append(row)
     return rows
 
@@ -80,11 +88,11 @@ def robustness_table(records: list[dict[str, Any]]) -> str:
         by_agent[r["spec"]["agent"]].append(r)
     lines = ["| agent | none | " + " | ".join(labels) + " |", "|" + "---|" * (len(labels) + 2)]
     for agent, rs in sorted(by_agent.items()):
-        cells = [f"{aggregate([x['metrics']['capture_rate'] for x in rs])['mean']:.3f}"]
-        cells += [
-            f"{aggregate([x['robustness'][d]['capture_rate'] for x in rs])['mean']:.3f}"
-            for d in labels
+        rates = [[figure(x["metrics"].get("capture_rate")) for x in rs]]
+        rates += [
+            [figure(x["robustness"].get(d, {}).get("capture_rate")) for x in rs] for d in labels
         ]
+        cells = [_cell({**aggregate(r), "n": 1}, "{:.3f}") for r in rates]  # means only
         lines.append(f"| {agent} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -161,10 +169,15 @@ def plot(out: Path, records: list[dict[str, Any]], rows: list[dict[str, Any]]) -
             for agent, runs in sorted(by_agent.items()):
                 n = min(len(c) for c in runs)
                 games = [runs[0][i]["games"] for i in range(n)]
-                rates = np.array([[c[i]["capture_rate"] for i in range(n)] for c in runs])
-                ax.plot(games, rates.mean(0), label=agent)
-                if len(runs) > 1:
-                    ax.fill_between(games, rates.min(0), rates.max(0), alpha=0.2)
+                rates = np.array(
+                    [[figure(c[i].get("capture_rate")) for i in range(n)] for c in runs]
+                )
+                with warnings.catch_warnings():  # a point missing in every run stays NaN
+                    warnings.simplefilter("ignore", RuntimeWarning)
+                    ax.plot(games, np.nanmean(rates, 0), label=agent)
+                    if len(runs) > 1:
+                        low, high = np.nanmin(rates, 0), np.nanmax(rates, 0)
+                        ax.fill_between(games, low, high, alpha=0.2)
             ax.set_title(scenario)
             ax.set_xlabel("training games")
             ax.set_ylabel("capture rate")
@@ -223,7 +236,7 @@ def plot(out: Path, records: list[dict[str, Any]], rows: list[dict[str, Any]]) -
             ax.plot(
                 p[:, 0],
                 p[:, 1],
-                label=f"{r['spec']['agent']}: {r['test_start']['outcome']} {r['test_start']['time']:.2f} s",
+                label=f"{r['spec']['agent']}: {r['test_start']['outcome']} {figure(r['test_start']['time']):.2f} s",
             )
         cfg = get_scenario("paper_1v1").config()
         x0, y0, x1, y1 = cfg.arena

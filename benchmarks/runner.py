@@ -4,9 +4,11 @@ same record on any machine."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 import traceback
+import warnings
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -17,10 +19,11 @@ import twocars
 from agents.registry import agent_class, make_agent
 from agents.training import draw_starts, train_online
 from benchmarks.evaluate import play, summarise, time_ratios, trajectory
+from benchmarks.records import run_key
 from benchmarks.scenarios import get_scenario
 from twocars.config import make_config
-from twocars.io import write_json_atomic
-from twocars.starts import Start
+from twocars.io import finite_or_none, write_json_atomic
+from twocars.starts import Start, validate_start
 
 EVAL_SEED = 2010
 """Seed of every scenario's evaluation starts; training starts use seed 1000 + run seed."""
@@ -58,20 +61,80 @@ class RunSpec:
     def run_id(self) -> str:
         return f"{self.agent.replace(':', '.')}__{self.scenario}__seed{self.seed}"
 
+    @property
+    def key(self) -> str:
+        """What the run computes (the spec without ``cache``), hashed: resume matches on it."""
+        return run_key(asdict(self))
+
+
+CACHE_FORMAT = "twocars-starts"
+CACHE_VERSION = 1
+
+
+def _digest(obj: Any) -> str:
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _plain(starts: list[Start]) -> list[dict[str, list[float]]]:
+    return [{a: [float(v) for v in pose] for a, pose in s.items()} for s in starts]
+
+
+def _cache_header(scenario: Any, kind: str, seed: int, n: int) -> dict[str, Any]:
+    """What a start set is drawn for: a cache holding another's is not used."""
+    game = {"config": scenario.config().to_dict(), "capturable_only": scenario.capturable_only}
+    return {
+        "format": CACHE_FORMAT,
+        "version": CACHE_VERSION,
+        "scenario": scenario.name,
+        "kind": kind,
+        "seed": seed,
+        "n": n,
+        "config_hash": _digest(game),
+    }
+
+
+def _read_cache(path: Path, header: dict[str, Any], config: Any) -> list[Start]:
+    """The starts of a cache file, checked against ``header``, its hash and the game
+    (every start through ``validate_start``); ``ValueError`` saying what is wrong."""
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ValueError(f"unreadable ({type(err).__name__})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"not a start-set cache (a {type(data).__name__})")
+    for name, value in header.items():
+        if data.get(name) != value:
+            raise ValueError(f"{name} is {data.get(name)!r}, expected {value!r}")
+    starts = data.get("starts")
+    if not isinstance(starts, list) or len(starts) != header["n"]:
+        count = len(starts) if isinstance(starts, list) else "no"
+        raise ValueError(f"holds {count} starts, expected {header['n']}")
+    checked = [validate_start(config, s) for s in starts]
+    if data.get("starts_hash") != _digest(_plain(checked)):
+        raise ValueError("the starts do not match their hash")
+    return checked
+
 
 def start_set(scenario_name: str, kind: str, seed: int, n: int, cache: str = "") -> list[Start]:
-    """A scenario's training (``kind='train'``) or evaluation starts, cached on disk."""
+    """A scenario's training (``kind='train'``) or evaluation starts, cached on disk. A cache
+    is used only if it holds the starts drawn for this scenario's game, kind, seed and count
+    (and they match their hash); otherwise it is drawn again, with a warning naming it."""
     scenario = get_scenario(scenario_name)
+    config = scenario.config()
     path = Path(cache) / f"{scenario_name}-{kind}-seed{seed}-n{n}.json" if cache else None
-    if path is not None and path.exists():
+    header = _cache_header(scenario, kind, seed, n)
+    if path is not None and (path.exists() or path.is_symlink()):
         try:
-            data = json.loads(path.read_text())
-            return [{a: tuple(p) for a, p in s.items()} for s in data]  # type: ignore[misc]
-        except (json.JSONDecodeError, AttributeError, TypeError):
-            path.unlink()  # a corrupt cache entry: draw it again
-    starts = draw_starts(scenario.config(), n, seed, scenario.start_filter())
+            return _read_cache(path, header, config)
+        except ValueError as err:
+            warnings.warn(f"start cache {path}: {err}; drawing it again", stacklevel=2)
+    starts = draw_starts(config, n, seed, scenario.start_filter())
     if path is not None:
-        write_json_atomic(path, starts)
+        if path.is_dir():
+            raise IsADirectoryError(f"start cache {path} is a directory")
+        plain = _plain(starts)
+        write_json_atomic(path, {**header, "starts_hash": _digest(plain), "starts": plain})
     return starts
 
 
@@ -86,18 +149,27 @@ def optimal_times(scenario_name: str, starts: list[Start]) -> list[float] | None
 
 
 def execute(spec: RunSpec) -> dict[str, Any]:
-    """Run ``spec``; a failure is recorded (status 'failed', the error) rather than raised."""
-    record: dict[str, Any] = {"run_id": spec.run_id, "spec": asdict(spec), "status": "running"}
+    """Run ``spec``; a failure is recorded (status 'failed', the error) rather than raised:
+    anything raised but ``KeyboardInterrupt`` (a plug-in's ``SystemExit`` included). The
+    record is plain JSON data, a missing figure ``None``."""
+    record: dict[str, Any] = {
+        "run_id": spec.run_id,
+        "key": spec.key,
+        "spec": asdict(spec),
+        "status": "running",
+    }
     t_start = time.perf_counter()
     try:
         record.update(_execute(spec))
         record["status"] = "ok"
-    except Exception as err:  # a crashed run must not stop the sweep: it is recorded
+    except KeyboardInterrupt:
+        raise
+    except BaseException as err:  # a crashed run must not stop the sweep: it is recorded
         record["status"] = "failed"
         record["error"] = f"{type(err).__name__}: {err}"
         record["traceback"] = traceback.format_exc()
     record["wall_time_s"] = time.perf_counter() - t_start
-    return record
+    return finite_or_none(record)  # as it is written: a missing figure (NaN) is None
 
 
 SELF_PLAY_ROUNDS = 3
