@@ -123,9 +123,9 @@ def test_kept_finished_agents_stay_until_the_game_ends(kwargs):
                 elif infos[a]["outcome"] != PLAYING:
                     ended[a] = infos[a]
                 assert (terms[a] or truncs[a]) == over  # done flags only at the game's end
-                if over:
-                    timed_out = infos[a]["outcome"] == outcome_code("time_out")
-                    assert truncs[a] == timed_out and terms[a] == (not timed_out)
+            if over:  # one flag for all: truncated on a time out, else terminated
+                timed_out = any(infos[a]["outcome"] == outcome_code("time_out") for a in infos)
+                assert all(truncs[a] == timed_out and terms[a] != timed_out for a in everyone)
     if kwargs.get("n_evaders", 1) > 1:
         assert early > 0  # some cars finished before their game did
     parallel_api_test(twocars.parallel_env(finished_agents="keep", **kwargs), num_cycles=300)

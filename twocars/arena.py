@@ -4,7 +4,9 @@ Each car is a kinematic body with a sensor disc of radius l/2 moving by the kine
 Eqs 19-20, ``x' = V cos(theta), y' = V sin(theta), theta' = (V/R) delta``. The steering delta
 is held for one step of ``dt`` seconds; the car then travels an exact circular arc, which
 pymunk integrates exactly because each step the body is given the arc's chord velocity and
-the turn rate. The space steps once per joint action. pymunk's collision handlers detect:
+the turn rate (``twocars.rules.arc_velocity``). The space steps once per joint action.
+pymunk's collision handlers report the step's contacts (``Contacts``), which
+``twocars.rules.settle`` turns into events:
 
 - capture: a pursuer's disc touches an evader's disc (distance < l, Eq. 24);
 - the target reached: an evader's disc touches the target's disc;
@@ -12,12 +14,11 @@ the turn rate. The space steps once per joint action. pymunk's collision handler
   offset outward by the car radius, so the disc touches them exactly then).
 
 Cars are indexed pursuers first, then evaders. A car that is out of the game (captured,
-arrived, left) is removed from the space and keeps its last pose.
+arrived, left) is removed from the space (``remove``) and keeps its last pose.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -25,6 +26,7 @@ from typing import Any
 import pymunk
 
 from twocars.config import GameConfig
+from twocars.rules import arc_velocity, car_constants
 
 Pose = tuple[float, float, float]
 
@@ -45,15 +47,15 @@ _MASK = {PURSUER: 0b1010, EVADER: 0b1101, TARGET: 0b0010, WALL: 0b0011}  # whom 
 
 
 @dataclass
-class Events:
-    """What happened during one step (car indices)."""
+class Contacts:
+    """What pymunk's handlers reported in one step (car indices), for ``twocars.rules``."""
 
-    captures: list[tuple[int, int]] = field(default_factory=list)
-    """(pursuer, evader) pairs: the evader was captured by that pursuer."""
-    reached: list[int] = field(default_factory=list)
-    """Evaders that reached the target."""
-    left: list[int] = field(default_factory=list)
-    """Cars that left the arena."""
+    pairs: list[tuple[int, int]] = field(default_factory=list)
+    """(evader, pursuer) pairs whose discs began to touch."""
+    on_target: list[int] = field(default_factory=list)
+    """Evaders whose disc began to touch the target's."""
+    outside: list[int] = field(default_factory=list)
+    """Cars whose disc touched an (offset) wall: their centre left the arena."""
 
 
 class Arena:
@@ -64,8 +66,7 @@ class Arena:
         n_p, n_e = config.n_pursuers, config.n_evaders
         self.n_pursuers = n_p
         self.n_cars = n_p + n_e
-        self.speed = [config.pursuer_speed] * n_p + [config.evader_speed] * n_e
-        self.max_turn = [config.pursuer_turn_rate] * n_p + [config.evader_turn_rate] * n_e
+        self.speed, self.max_turn = car_constants(config)
         self.v = list(self.speed)  # current forward speed, px/s (below V only with the lag)
         # first-order actuator poles per LAG_PERIOD (Tables 1-2): (speed, turn rate)
         self.poles = [LAG_POLES["pursuer"]] * n_p + [LAG_POLES["evader"]] * n_e
@@ -138,15 +139,14 @@ class Arena:
             self.alive[i] = True
         self.live = list(range(self.n_cars))
 
-    def step(self, steering: Sequence[float], dt: float | None = None) -> Events | None:
+    def step(self, steering: Sequence[float], dt: float | None = None) -> Contacts | None:
         """Move every live car for one step (``dt``, default the config's) with steering
-        ``steering[i]`` in [-1, 1]. Returns the step's ``Events``, or None when nothing
-        happened."""
+        ``steering[i]`` in [-1, 1]. Returns the step's ``Contacts``, or None when nothing
+        touched. The cars stay in the game: ``remove`` takes out those the rules put out."""
         dt = self.config.dt if dt is None else dt
         heading, turn, live = self.heading, self.turn, self.live
         max_turn, speed, current = self.max_turn, self.speed, self.v
         lag = self.config.actuator_lag
-        sin, cos = math.sin, math.cos
         fast = self.fast_path and _chipmunk is not None
         handles, bodies = self._handles, self.bodies
         for i in live:
@@ -156,10 +156,7 @@ class Arena:
                 current[i] = a_v * current[i] + (1.0 - a_v) * speed[i]
             else:
                 w = max_turn[i] * steering[i]  # Eqs 19-20: theta' = (V / R) delta
-            half = 0.5 * w * dt
-            v = current[i] * sin(half) / half if half != 0.0 else current[i]
-            chord = heading[i] + half  # the arc's chord: exact for a constant delta
-            velocity = (v * cos(chord), v * sin(chord))
+            velocity = arc_velocity(current[i], w, heading[i], dt)  # the arc's chord
             if fast:
                 _chipmunk.cpBodySetVelocity(handles[i], velocity)
                 _chipmunk.cpBodySetAngularVelocity(handles[i], w)
@@ -184,29 +181,20 @@ class Arena:
                 heading[i] = bodies[i].angle
         if not self._pending:
             return None
-        return self._resolve()
+        return self._contacts()
 
-    def _resolve(self) -> Events:
-        """Turn the handlers' reports into events; capture first, then target, then walls."""
-        events = Events()
-        pending = sorted(self._pending)
+    def _contacts(self) -> Contacts:
+        """The handlers' reports as ``Contacts`` (what they mean is ``twocars.rules``')."""
+        contacts = Contacts()
+        for kind, a, b in sorted(self._pending):
+            if kind == PURSUER:
+                contacts.pairs.append((b, a))
+            elif kind == TARGET:
+                contacts.on_target.append(a)
+            else:
+                contacts.outside.append(a)
         self._pending.clear()
-        out: set[int] = set()
-        for kind, a, b in pending:
-            if kind == PURSUER and b not in out and self.alive[a] and self.alive[b]:
-                events.captures.append((a, b))
-                out.add(b)
-        for kind, a, _ in pending:
-            if kind == TARGET and a not in out and self.alive[a]:
-                events.reached.append(a)
-                out.add(a)
-        for kind, a, _ in pending:
-            if kind == WALL and a not in out and self.alive[a]:
-                events.left.append(a)
-                out.add(a)
-        for i in out:
-            self.remove(i)
-        return events
+        return contacts
 
     def remove(self, i: int) -> None:
         """Take car i out of the game (it keeps its last pose)."""

@@ -54,10 +54,11 @@ import numpy as np
 import pymunk
 import pymunk.batch as pb
 
+from twocars import rules
 from twocars.arena import EVADER, PURSUER, _sensor
 from twocars.config import GameConfig
 from twocars.observation import ARRAY, index, rate_bound, relative
-from twocars.outcomes import CAPTURED, LEFT, OPPONENTS_OUT, REACHED, TIME_OUT
+from twocars.outcomes import TIME_OUT
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
 from twocars.starts import Start, sample_poses, validate_start, wrap_headings
 
@@ -67,6 +68,7 @@ _POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE  # record: angle, x, y
 _PAIRS = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
 
 
+_NONE = np.zeros(0, dtype=np.intp)
 _SERIES = 0.1  # rad: half turns up to this use the Taylor series of _half_turn
 _NEGLIGIBLE = 2.0**-60  # a series term below this (of 1) is dropped: far under half an ulp
 _D, _TD, _EPS_DOT, _LOS_RATE = index("distance", "target_distance", "eps_dot", "los_rate")
@@ -350,18 +352,8 @@ class BatchGame:
         self._car_records[rows] += (start - np.stack(body, axis=-1)) * (1.0 / self.config.dt)
 
     def _assign(self) -> None:
-        """Each pursuer chases its nearest live evader; each evader watches its nearest live
-        pursuer; a car with no live opponent keeps its last one."""
-        n_p = self.n_p
-        dx = self.x[:, None, n_p:] - self.x[:, :n_p, None]
-        dy = self.y[:, None, n_p:] - self.y[:, :n_p, None]
-        d = np.hypot(dx, dy)  # (n, pursuers, evaders)
-        d_e = np.where(self.alive[:, None, n_p:], d, np.inf)
-        d_p = np.where(self.alive[:, :n_p, None], d, np.inf)
-        has_e = self.alive[:, n_p:].any(axis=1)[:, None]
-        has_p = self.alive[:, :n_p].any(axis=1)[:, None]
-        self.opponent[:, :n_p] = np.where(has_e, n_p + d_e.argmin(axis=2), self.opponent[:, :n_p])
-        self.opponent[:, n_p:] = np.where(has_p, d_p.argmin(axis=1), self.opponent[:, n_p:])
+        """Each car's opponent (``twocars.rules.assign``)."""
+        rules.assign(self.x, self.y, self.alive, self.n_p, self.opponent)
 
     def _opponents(self, values: np.ndarray, rows: Any = slice(None)) -> np.ndarray:
         """Each car's opponent's entry of ``values`` (arenas ``rows``, cars), contiguous."""
@@ -373,7 +365,7 @@ class BatchGame:
 
     def over(self) -> np.ndarray:
         """The arenas whose game is over (no car playing), (n,) bool."""
-        return ~_any_car(self.alive)
+        return ~rules.any_car(self.alive)
 
     def observe(self, which: np.ndarray | None = None) -> np.ndarray:
         """Every car's observation, shape (n, cars, SIZE), float32 (``twocars.observation``);
@@ -438,7 +430,7 @@ class BatchGame:
         self._cos = cos_c * cos_h - sin_c * sin_h
         self._sin = sin_c * cos_h + cos_c * sin_h
         self.turn = w
-        self.steps += _any_car(playing)
+        self.steps += rules.any_car(playing)
         values = self._kernel()  # after the move, before the contacts (only turn may change)
         # step rewards: Eqs 43-45 for pursuers, progress for evaders (the same opponents)
         # (computed for every car, kept for each side: whole arrays are cheaper than columns)
@@ -467,31 +459,13 @@ class BatchGame:
     ) -> None:
         """Games decided this step (no opponent left: only where a car went ``out``, flat
         indices) and timed out: outcomes of the cars still in them, and the game over."""
-        cfg, n_p, live = self.config, self.n_p, self.alive
         if len(out):  # few arenas per step: work on their rows only
             hit = np.zeros(self.n, dtype=bool)
             hit[out // self.n_cars] = True
             rows = np.flatnonzero(hit)  # the arenas where a car went out, once each
-            still = live[rows]
-            evaders, pursuers = _any_car(still[:, n_p:]), _any_car(still[:, :n_p])
-            over = evaders != pursuers  # one side left (both gone: decided before)
-            ended, no_evader = rows[over], pursuers[over]
-            decided = np.where(
-                self._reached[ended] > 0,
-                REACHED,
-                np.where(self._captures[ended] > 0, CAPTURED, OPPONENTS_OUT),
-            )
-            code = np.where(no_evader, decided, OPPONENTS_OUT)[:, None]
-            outcome[ended] = np.where(still[over], code, outcome[ended])
-            live[ended] = False
-        limit = cfg.max_cycles if max_cycles is None else max_cycles
-        late = np.flatnonzero(self.steps >= limit)
-        if len(late):  # truncation, not termination
-            timed = live[late]
-            outcome[late] = np.where(timed, TIME_OUT, outcome[late])
-            if cfg.target is None:  # surviving the classic game
-                rewards[late, n_p:] += np.where(timed[:, n_p:], cfg.capture_reward, 0.0)
-            live[late] = False
+            rules.decide(self.config, self.alive, rows, self._captures, self._reached, outcome)
+        limit = self.config.max_cycles if max_cycles is None else max_cycles
+        rules.time_out(self.config, self.steps, limit, self.alive, outcome, rewards)
 
     def _kernel(self, rows: Any = slice(None)) -> list[np.ndarray]:
         """The observation kernel's entries (float64, (arenas, cars) each) of ``rows``. The
@@ -539,44 +513,17 @@ class BatchGame:
         return np.flatnonzero((dx * dx + dy * dy < self._reach2) & playing & ~self._pursuer)
 
     def _resolve(self, playing: np.ndarray, outcome: np.ndarray, rewards: np.ndarray) -> np.ndarray:
-        """Contacts and walls: capture first, then the target, then the walls. Returns the
-        flat indices of the cars put out of the game, which stop."""
-        cfg, n_p, c = self.config, self.n_p, self.n_cars
-        pairs = self._contacts()
-        flat_playing = playing.reshape(-1)
-        pairs = pairs[flat_playing[pairs[:, 0]] & flat_playing[pairs[:, 1]]]
-        out = np.zeros(self.x.shape, dtype=bool)
-        flat_out = out.reshape(-1)
-        flat_out[pairs[:, 0]] = True  # pursuer-evader pairs (no other car pair touches)
-        caught = np.flatnonzero(flat_out)  # each evader once, however many pursuers touch it
-        if cfg.target is None:
-            home = caught[:0]
-        else:
-            home = self._on_target(playing)
-            home = home[~flat_out[home]]  # not captured
-            flat_out[home] = True
-        flat_outcome, flat_rewards = outcome.reshape(-1), rewards.reshape(-1)
-        for cars, code, reward, tally in (
-            (caught, CAPTURED, cfg.capture_reward, self._captures),
-            (home, REACHED, cfg.loss_reward, self._reached),
-        ):
-            if len(cars):  # the evader loses the reward, every playing pursuer gains it
-                flat_outcome[cars] = code
-                flat_rewards[cars] -= reward
-                arenas, count = cars // c, 1  # one evader: each arena at most once
-                if c - n_p > 1:
-                    arenas, count = np.unique(arenas, return_counts=True)
-                gain = np.where(playing[arenas, :n_p], reward, 0.0)
-                rewards[arenas, :n_p] += gain if c - n_p == 1 else gain * count[:, None]
-                tally[arenas] += count
+        """This step's contacts (pymunk's car pairs, the targets and walls as arrays) through
+        the rules (``twocars.rules.settle``). Returns the flat indices of the cars put out of
+        the game, which stop."""
+        on_target = _NONE if self.config.target is None else self._on_target(playing)
         x0, y0, x1, y1 = self._bounds
         x, y = self.x, self.y
-        left = np.flatnonzero(playing & ~out & ((x < x0) | (x > x1) | (y < y0) | (y > y1)))
-        if len(left):
-            flat_outcome[left] = LEFT
-            flat_rewards[left] += cfg.loss_reward
-            flat_out[left] = True
-        cars = np.concatenate([caught, home, left])
+        outside = np.flatnonzero((x < x0) | (x > x1) | (y < y0) | (y > y1))
+        cars = rules.settle(
+            self.config, playing, self._contacts(), on_target, outside, rewards, outcome,
+            self._captures, self._reached,
+        )  # fmt: skip
         self.alive.reshape(-1)[cars] = False  # out of the game, like Arena.remove
         self.turn.reshape(-1)[cars] = 0.0
         return cars
@@ -634,15 +581,6 @@ def _half_turn(
 def _pack(values: list[np.ndarray]) -> np.ndarray:
     """The kernel's entries as observations (arenas, cars, SIZE), float32."""
     return np.stack(values, axis=-1, dtype=np.float32, casting="same_kind")
-
-
-def _any_car(mask: np.ndarray) -> np.ndarray:
-    """``mask.any(axis=1)`` for (n, cars) masks, column by column: numpy's reduction over a
-    short axis costs 10x more."""
-    out = mask[:, 0].copy()
-    for k in range(1, mask.shape[1]):
-        out |= mask[:, k]
-    return out
 
 
 def steer_many(policies: Any, obs: np.ndarray, alive: np.ndarray | None = None) -> np.ndarray:

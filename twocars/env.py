@@ -11,17 +11,19 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from twocars.arena import Arena, Events
+from twocars import rules
+from twocars.arena import Arena, Contacts
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds, index, rate_bound, relative
-from twocars.outcomes import PLAYING, outcome_code
+from twocars.outcomes import CAPTURED, PLAYING, TIME_OUT
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
 from twocars.starts import Start, StartFilter, sample_start, validate_start, wrap_heading
 
 _F32 = np.float32
 _D, _T, _EPS_DOT = (int(k) for k in index("distance", "target_distance", "eps_dot"))
-End = tuple[str, tuple[float, float]]  # (outcome, point) of a car whose game ended
+End = tuple[int, tuple[float, float]]  # (outcome code, point) of a car whose game ended
 FINISHED_AGENTS = ("remove", "keep")
+_ONE = np.zeros(1, dtype=np.intp)  # the one arena's row, for twocars.rules
 
 
 class PursuitEvasionEnv(ParallelEnv):
@@ -43,7 +45,7 @@ class PursuitEvasionEnv(ParallelEnv):
     leaves the arena). With ``finished_agents="keep"`` every car stays in ``agents`` until
     the game ends (for SuperSuit's vector envs and shared-policy trainers): a finished car
     gets a zero observation and zero reward, its actions are ignored, and every car gets
-    its done flag when the game ends. For an evader that no learner drives, ``twocars.policies.seek_target``
+    the same done flag when the game ends (truncated on a time out, else terminated). For an evader that no learner drives, ``twocars.policies.seek_target``
     is the paper's law (``flee`` without a target).
 
     ## Action Space
@@ -185,7 +187,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self.state_space = _state_space(config)
         self._arena = Arena(config)
         self._zero_obs = np.zeros(len(low), dtype=_F32)
-        self._final: dict[str, tuple[dict[str, Any], bool]] = {}  # keep: finished cars' ends
+        self._final: dict[str, dict[str, Any]] = {}  # keep: finished cars' final infos
         self._rng = np.random.default_rng()
         self._n_p = config.n_pursuers
         self._names = self.possible_agents
@@ -199,8 +201,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self._realistic = config.realistic  # camera noise, jitter, packet loss, lag, filter
         self._jitter = config.dt_jitter > 0
         self._one_on_one = len(self._names) == 2  # then the pairing never changes
-        self._captures = 0
-        self._reached = 0
+        self._captures, self._reached = np.zeros(1, np.int64), np.zeros(1, np.int64)
         self._capture_point = (0.0, 0.0)
         self._renderer: Any = None
 
@@ -241,7 +242,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self.start: Start = start
         self._arena.reset([start[a] for a in self._names])
         self.agents = list(self._names)
-        self._captures = self._reached = 0
+        self._captures, self._reached = np.zeros(1, np.int64), np.zeros(1, np.int64)  # tallies
         self._capture_point = (0.0, 0.0)
         self._assign()
         if self.render_mode is not None:  # start the trails now; draw only when asked
@@ -281,7 +282,7 @@ class PursuitEvasionEnv(ParallelEnv):
                     self._check_action_keys(actions)  # raises, naming the agents
                 steering[i] = _steering(names[i], a)
         dt = self._draw_dt() if self._jitter else None  # a jittered step (Fig. 8)
-        events = arena.step(steering, dt)  # the physics: one space.step(dt)
+        contacts = arena.step(steering, dt)  # the physics: one space.step(dt)
 
         before = self._raw
         raw = before[:]  # observations relative to the same opponents as before the step
@@ -300,9 +301,11 @@ class PursuitEvasionEnv(ParallelEnv):
             )  # fmt: skip
         self._raw = raw
         rewards = self._rewards(playing, before, raw, dt or self.config.dt)
-        ended = {} if events is None else self._apply_events(events, rewards)
-        if arena.steps >= self.max_cycles:  # time limit: truncation, not termination
-            self._time_out(rewards, ended)
+        ended = {}
+        if contacts is not None or arena.steps >= self.max_cycles:
+            ended, stopped = self._referee(contacts, playing, rewards)
+            for i in stopped:  # a car put out by a contact stops turning: its last view
+                raw[i] = self._relative(i)
         t = arena.time
         infos = {names[i]: _info(x[i], y[i], heading[i], t) for i in playing}
         if ended:
@@ -334,20 +337,22 @@ class PursuitEvasionEnv(ParallelEnv):
     ) -> None:
         """``finished_agents="keep"``: every car stays in ``agents`` until the game ends. A car
         that finished gets its step's result with done flags held back, then a zero
-        observation, zero reward and its final info; at the game's end every car gets its
-        done flag (terminated if its game was decided, truncated at the time out)."""
+        observation, zero reward and its final info; at the game's end every car gets the
+        same done flag: truncated if the game timed out, else terminated (so that wrappers
+        that end an episode when all agents agree, as RLlib's, see it end)."""
         names, final = self._names, self._final
-        over = not self._arena.live
         for i in ended:
-            name = names[i]
-            final[name] = (infos[name], terminations[name])
-        for name, (info, decided) in final.items():
+            final[names[i]] = infos[names[i]]
+        over = not self._arena.live
+        timed_out = over and any(truncations.values())
+        for name, info in final.items():
             if name not in obs:  # finished in an earlier step
                 obs[name] = self._zero_obs.copy()
                 rewards[name] = 0.0
                 infos[name] = info
-            terminations[name] = over and decided
-            truncations[name] = over and not decided
+        for name in names:
+            terminations[name] = over and not timed_out
+            truncations[name] = timed_out
         self.agents = [] if over else list(names)
 
     def _record_and_show(self) -> None:
@@ -378,45 +383,50 @@ class PursuitEvasionEnv(ParallelEnv):
                 rewards[names[i]] = evader_progress(d1 - d0, target_change, cfg)
         return rewards
 
-    def _apply_events(self, events: Events, rewards: dict[str, float]) -> dict[int, End]:
-        """Terminal rewards and outcomes of a step's captures, arrivals and departures."""
-        cfg, names, arena, n_p = self.config, self._names, self._arena, self._n_p
+    def _referee(
+        self, contacts: Contacts | None, playing: list[int], rewards: dict[str, float]
+    ) -> tuple[dict[int, End], list[int]]:
+        """The rules (``twocars.rules``, as the batched arenas apply them) on this step's
+        contacts and the time limit, with one arena: terminal rewards, and how the game
+        ended for each car that is out, with its point (a capture's is the interception
+        point: the evader's position, also for the pursuers of a game decided by it); and
+        the cars the contacts put out, which stop turning."""
+        cfg, names, arena, n = self.config, self._names, self._arena, len(self._names)
+        alive = np.zeros((1, n), dtype=bool)
+        alive[0, playing] = True
+        reward = np.zeros((1, n))
+        for i in playing:
+            reward[0, i] = rewards[names[i]]
+        outcome = np.zeros((1, n), dtype=np.int64)
+        stopped: list[int] = []
+        if contacts is not None:
+            out = rules.settle(
+                cfg, alive, np.array(contacts.pairs, dtype=np.intp).reshape(-1, 2),
+                np.array(contacts.on_target, dtype=np.intp),
+                np.array(contacts.outside, dtype=np.intp), reward, outcome, self._captures,
+                self._reached,
+            )  # fmt: skip
+            if len(out):
+                stopped = out.tolist()
+                for i in stopped:
+                    arena.turn[i] = 0.0
+                alive.reshape(-1)[out] = False
+                rules.decide(cfg, alive, _ONE, self._captures, self._reached, outcome)
+        if arena.steps >= self.max_cycles:  # time limit: truncation, not termination
+            rules.time_out(cfg, np.array([arena.steps]), self.max_cycles, alive, outcome, reward)
+        for i in playing:
+            rewards[names[i]] = float(reward[0, i])
+        codes = outcome[0].tolist()
+        caught = [i for i in range(self._n_p, n) if codes[i] == CAPTURED]
+        if caught:
+            self._capture_point = (arena.x[caught[-1]], arena.y[caught[-1]])
         ended: dict[int, End] = {}
-        pursuers = [i for i in range(n_p) if names[i] in rewards]
-        for _, e in events.captures:
-            self._capture_point = (arena.x[e], arena.y[e])
-            ended[e] = ("captured", self._capture_point)
-            rewards[names[e]] -= cfg.capture_reward
-            for i in pursuers:
-                rewards[names[i]] += cfg.capture_reward
-            self._captures += 1
-        for e in events.reached:
-            ended[e] = ("reached_target", (arena.x[e], arena.y[e]))
-            rewards[names[e]] -= cfg.loss_reward
-            for i in pursuers:
-                rewards[names[i]] += cfg.loss_reward
-            self._reached += 1
-        for i in events.left:
-            ended[i] = ("left_arena", (arena.x[i], arena.y[i]))
-            rewards[names[i]] += cfg.loss_reward
-        live = arena.live
-        if not any(i >= n_p for i in live):  # no evader left: the game is decided
-            outcome = self._pursuer_outcome()
-            for i in live:  # a capture's point is the interception point, the evader's
-                point = self._capture_point if outcome == "captured" else (arena.x[i], arena.y[i])
-                ended[i] = (outcome, point)
-        elif not any(i < n_p for i in live):  # no pursuer left: the evaders win
-            for i in live:
-                ended[i] = ("opponents_out", (arena.x[i], arena.y[i]))
-        return ended
-
-    def _time_out(self, rewards: dict[str, float], ended: dict[int, End]) -> None:
-        arena, n_p = self._arena, self._n_p
-        for i in arena.live:
-            if i not in ended:
-                ended[i] = ("time_out", (arena.x[i], arena.y[i]))
-                if i >= n_p and self._target is None:  # survived the classic game
-                    rewards[self._names[i]] += self.config.capture_reward
+        for i in playing:
+            if codes[i]:
+                own = (arena.x[i], arena.y[i])
+                point = self._capture_point if codes[i] == CAPTURED and i < self._n_p else own
+                ended[i] = (codes[i], point)
+        return ended, stopped
 
     def _finish(
         self, playing: list[int], ended: dict[int, End], infos: dict[str, dict[str, Any]]
@@ -427,19 +437,14 @@ class PursuitEvasionEnv(ParallelEnv):
         for i in playing:
             end = ended.get(i)
             name = names[i]
-            terminations[name] = end is not None and end[0] != "time_out"
-            truncations[name] = end is not None and end[0] == "time_out"
+            terminations[name] = end is not None and end[0] != TIME_OUT
+            truncations[name] = end is not None and end[0] == TIME_OUT
             if end is not None:
                 info = infos[name]
-                info["outcome"], info["point"] = outcome_code(end[0]), np.array(end[1])
+                info["outcome"], info["point"] = end[0], np.array(end[1])
                 arena.remove(i)
         self.agents = [names[i] for i in arena.live]
         return terminations, truncations
-
-    def _pursuer_outcome(self) -> str:
-        if self._reached:
-            return "reached_target"
-        return "captured" if self._captures else "opponents_out"
 
     def _check_action_keys(self, actions: dict[str, Any]) -> None:
         """Every playing agent has an action; an action for a finished agent is checked and
@@ -458,23 +463,15 @@ class PursuitEvasionEnv(ParallelEnv):
 
     # ---- geometry -----------------------------------------------------------------------
     def _assign(self) -> bool:
-        """Each pursuer chases its nearest live evader; each evader watches its nearest
-        live pursuer. A car with no live opponent keeps its last one. True if any changed."""
-        live, n_p, opponent = self._arena.live, self._n_p, self._opponent
-        pursuers = [i for i in live if i < n_p]
-        evaders = [i for i in live if i >= n_p]
-        changed = False
-        for group, others in ((pursuers, evaders), (evaders, pursuers)):
-            if others:
-                for i in group:
-                    j = min(others, key=lambda j, i=i: self._gap(i, j))
-                    changed = changed or j != opponent[i]
-                    opponent[i] = j
+        """Each car's opponent (``twocars.rules.assign``). True if any changed."""
+        a, opponent = self._arena, np.array([self._opponent])
+        alive = np.zeros((1, len(self._names)), dtype=bool)
+        alive[0, a.live] = True
+        rules.assign(np.array([a.x]), np.array([a.y]), alive, self._n_p, opponent)
+        new = opponent[0].tolist()
+        changed = new != self._opponent
+        self._opponent[:] = new
         return changed
-
-    def _gap(self, i: int, j: int) -> float:
-        a = self._arena
-        return math.hypot(a.x[j] - a.x[i], a.y[j] - a.y[i])
 
     def _relative(self, i: int) -> tuple[float, ...]:
         """Car i's observation entries (``twocars.observation.NAMES``) as floats."""
