@@ -24,6 +24,7 @@ from agents.registry import register
 from twocars.config import GameConfig
 from twocars.observation import SIZE, index
 from twocars.policies import seek_target
+from twocars.rules import arc_velocity
 from twocars.starts import Start
 
 _X, _Y, _H, _XR, _YR, _PSI = (int(i) for i in index("x", "y", "heading", "x_rel", "y_rel", "psi"))
@@ -52,9 +53,8 @@ def evader_path(config: GameConfig, pose: tuple[float, float, float], steps: int
             inside = np.flatnonzero(np.hypot(tx - sx, ty - sy) < reach)
             end = int(inside[0]) + 1 if len(inside) else len(k)
             return np.r_[xs, sx[:end]], np.r_[ys, sy[:end]], bool(len(inside))
-        half = 0.5 * w * dt
-        chord = v * dt * (math.sin(half) / half if half else 1.0)
-        x, y, th = x + chord * math.cos(th + half), y + chord * math.sin(th + half), th + 2 * half
+        vx, vy = arc_velocity(v, w, th, dt)  # the env's kinematics, integrated as pymunk does
+        x, y, th = x + vx * dt, y + vy * dt, th + w * dt
         xs.append(x)
         ys.append(y)
     return np.array(xs), np.array(ys), math.hypot(tx - x, ty - y) < reach
@@ -86,7 +86,9 @@ def rollouts(
     config: GameConfig, pose: tuple[float, float, float], k: np.ndarray, n_switch: int
 ) -> tuple[np.ndarray, np.ndarray]:
     """Positions after k steps (an array of steps) of every CS and CC control that switches
-    after n = 0 .. n_switch - 1 steps: arrays of shape (kind, sigma, n, len(k))."""
+    after n = 0 .. n_switch - 1 steps: arrays of shape (kind, sigma, n, len(k)). The steps of
+    ``twocars.rules.arc_velocity`` in closed form (their arcs are exact: circles of radius R
+    and straights), for every switch at once."""
     x, y, th = pose
     r, w, dt = config.pursuer_turn_radius, config.pursuer_turn_rate, config.dt
     v = config.pursuer_speed
