@@ -24,6 +24,19 @@ def test_plug_in_example_runs(capsys):
     assert 0.0 <= rate <= 1.0
 
 
+def test_observation_tables_are_the_one_table():
+    """The README's and the env docstring's observation tables are generated from
+    ``twocars.observation.TABLE`` (regenerate with ``markdown_table()``)."""
+    import twocars
+    from twocars.observation import NAMES, markdown_table
+
+    table = markdown_table()
+    assert table in README, "README.md's observation table is stale: paste markdown_table()"
+    doc = "\n".join(line.strip() for line in (twocars.PursuitEvasionEnv.__doc__ or "").splitlines())
+    assert table in doc
+    assert len(table.splitlines()) == 2 + len(NAMES)
+
+
 def test_ci_runs_the_readme_test_command():
     commands = re.findall(r"```bash\n(.*?)\n```", README, flags=re.S)
     assert "benchmarks.run" in commands[0]

@@ -14,7 +14,7 @@ from pettingzoo import ParallelEnv
 from twocars import rules
 from twocars.arena import Arena, Contacts
 from twocars.config import GameConfig, make_config
-from twocars.observation import bounds, index, rate_bound, relative
+from twocars.observation import bounds, index, markdown_table, rate_bound, relative
 from twocars.outcomes import CAPTURED, PLAYING, TIME_OUT
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
 from twocars.starts import Start, StartFilter, sample_start, validate_start, wrap_heading
@@ -60,22 +60,7 @@ class PursuitEvasionEnv(ParallelEnv):
     A float32 vector per agent, the car relative to its opponent and the target (paper
     defaults; pick entries by name with ``twocars.observation.index``):
 
-    | index | name | unit | bounds | meaning |
-    |---|---|---|---|---|
-    |  0 | eps | rad | [-pi, pi] | own heading minus the bearing of the opponent (> 0: opponent to the right); the paper's epsilon |
-    |  1 | eps_dot | rad/s | [-6.44, 6.44] | rate of eps, from the current velocities and turn rates (clipped) |
-    |  2 | x_rel | px | [-286, 286] | opponent's x' in the own frame of Eqs 21-23 (to the left of the heading) |
-    |  3 | y_rel | px | [-286, 286] | opponent's y' in the own frame (along the heading) |
-    |  4 | psi | rad | [-pi, pi] | opponent's heading minus own (psi of Eq. 23 for a pursuer) |
-    |  5 | distance | px | [0, 286] | distance D to the opponent (Eq. 42) |
-    |  6 | distance_rate | px/s | [-31.0, 31.0] | rate of D (Eq. 44), from the current velocities |
-    |  7 | target_angle | rad | [-pi, pi] | own heading minus the bearing of the target (0 without target) |
-    |  8 | target_distance | px | [0, 286] | own distance to the target (0 without target) |
-    |  9 | opponent_target_distance | px | [0, 286] | opponent's distance to the target (0 without target) |
-    | 10 | x | px | [1, 233] | own x |
-    | 11 | y | px | [15, 212] | own y |
-    | 12 | heading | rad | [-pi, pi] | own heading, counter-clockwise from the x-axis |
-    | 13 | los_rate | rad/s | [-6.44, 6.44] | rate of the opponent's bearing (world frame, clipped) |
+    {observation_table}
 
     ## Rewards
     Pursuer, each step: the paper's reinforcement r = min[mu_closing(D_dot), mu_near(D)] of
@@ -566,6 +551,11 @@ class PursuitEvasionEnv(ParallelEnv):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+
+PursuitEvasionEnv.__doc__ = (PursuitEvasionEnv.__doc__ or "").replace(
+    "{observation_table}", markdown_table().replace("\n", "\n    ")
+)  # the observation's one table (``twocars.observation.TABLE``), with the paper's bounds
 
 
 def _info(x: float, y: float, heading: float, time: float) -> dict[str, Any]:

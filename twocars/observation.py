@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from types import SimpleNamespace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -23,24 +23,64 @@ from twocars.config import GameConfig
 
 TAU = 2.0 * math.pi
 
-# (name, unit, meaning) in index order; the env docstring's table is built from this.
-LAYOUT: tuple[tuple[str, str, str], ...] = (
-    ("eps", "rad", "own heading minus the bearing of the opponent (> 0: opponent to the right)"),
-    ("eps_dot", "rad/s", "rate of eps, from the current velocities and turn rates"),
-    ("x_rel", "px", "opponent's x' in the own frame of Eqs 21-23 (to the left of the heading)"),
-    ("y_rel", "px", "opponent's y' in the own frame (along the heading)"),
-    ("psi", "rad", "opponent's heading minus own heading (psi of Eq. 23 for a pursuer)"),
-    ("distance", "px", "distance D to the opponent (Eq. 42)"),
-    ("distance_rate", "px/s", "rate of D (Eq. 44), from the current velocities"),
-    ("target_angle", "rad", "own heading minus the bearing of the target (0 without target)"),
-    ("target_distance", "px", "own distance to the target (0 without target)"),
-    ("opponent_target_distance", "px", "opponent's distance to the target (0 without target)"),
-    ("x", "px", "own x in the arena"),
-    ("y", "px", "own y in the arena"),
-    ("heading", "rad", "own heading, counter-clockwise from the x-axis"),
-    ("los_rate", "rad/s", "rate of the opponent's bearing (line of sight), world frame"),
-)
-NAMES: tuple[str, ...] = tuple(name for name, _, _ in LAYOUT)
+
+class Field(NamedTuple):
+    """One entry of the observation: its name, unit, meaning and bounds in a game."""
+
+    name: str
+    unit: str
+    meaning: str
+    bounds: Callable[[GameConfig], tuple[float, float]]
+
+
+def _angle(_: GameConfig) -> tuple[float, float]:
+    return -math.pi, math.pi
+
+
+def _rate(c: GameConfig) -> tuple[float, float]:
+    return -rate_bound(c), rate_bound(c)
+
+
+def _length(c: GameConfig) -> tuple[float, float]:  # the diagonal, plus l for the kernel's end
+    return -(c.diagonal + c.capture_radius), c.diagonal + c.capture_radius
+
+
+def _distance(c: GameConfig) -> tuple[float, float]:
+    return 0.0, c.diagonal + c.capture_radius
+
+
+def _closing(c: GameConfig) -> tuple[float, float]:
+    return -(c.pursuer_speed + c.evader_speed), c.pursuer_speed + c.evader_speed
+
+
+def _x(c: GameConfig) -> tuple[float, float]:
+    return c.arena[0] - c.capture_radius, c.arena[2] + c.capture_radius
+
+
+def _y(c: GameConfig) -> tuple[float, float]:
+    return c.arena[1] - c.capture_radius, c.arena[3] + c.capture_radius
+
+
+TABLE: tuple[Field, ...] = (
+    Field("eps", "rad", "own heading minus the bearing of the opponent (> 0: opponent to the right); the paper's epsilon", _angle),
+    Field("eps_dot", "rad/s", "rate of eps, from the current velocities and turn rates (clipped)", _rate),
+    Field("x_rel", "px", "opponent's x' in the own frame of Eqs 21-23 (to the left of the heading)", _length),
+    Field("y_rel", "px", "opponent's y' in the own frame (along the heading)", _length),
+    Field("psi", "rad", "opponent's heading minus own (psi of Eq. 23 for a pursuer)", _angle),
+    Field("distance", "px", "distance D to the opponent (Eq. 42)", _distance),
+    Field("distance_rate", "px/s", "rate of D (Eq. 44), from the current velocities", _closing),
+    Field("target_angle", "rad", "own heading minus the bearing of the target (0 without target)", _angle),
+    Field("target_distance", "px", "own distance to the target (0 without target)", _distance),
+    Field("opponent_target_distance", "px", "opponent's distance to the target (0 without target)", _distance),
+    Field("x", "px", "own x", _x),
+    Field("y", "px", "own y", _y),
+    Field("heading", "rad", "own heading, counter-clockwise from the x-axis", _angle),
+    Field("los_rate", "rad/s", "rate of the opponent's bearing (line of sight, world frame, clipped)", _rate),
+)  # fmt: skip
+"""The observation, in index order: the one place its layout is written. ``bounds``, the env
+docstring's table and the README's (``markdown_table``; a test checks it) come from it; a
+new entry is one row here plus its line in ``relative``."""
+NAMES: tuple[str, ...] = tuple(f.name for f in TABLE)
 SIZE = len(NAMES)
 _INDEX = {name: i for i, name in enumerate(NAMES)}
 
@@ -57,33 +97,25 @@ def index(*names: str) -> np.ndarray:
 
 
 def bounds(config: GameConfig) -> tuple[np.ndarray, np.ndarray]:
-    """Finite, physical (low, high) float32 bounds of the observation vector."""
-    x0, y0, x1, y1 = config.arena
-    far = config.diagonal + config.capture_radius
-    vmax = config.pursuer_speed + config.evader_speed
-    high = np.array(
-        [
-            math.pi,
-            rate_bound(config),
-            far,
-            far,
-            math.pi,
-            far,
-            vmax,
-            math.pi,
-            far,
-            far,
-            x1 + config.capture_radius,
-            y1 + config.capture_radius,
-            math.pi,
-            rate_bound(config),
-        ],
-        dtype=np.float32,
-    )
-    low = -high
-    low[[5, 8, 9]] = 0.0
-    low[10], low[11] = x0 - config.capture_radius, y0 - config.capture_radius
-    return low, high
+    """Finite, physical (low, high) float32 bounds of the observation vector (``TABLE``)."""
+    low, high = zip(*(f.bounds(config) for f in TABLE), strict=True)
+    return np.array(low, dtype=np.float32), np.array(high, dtype=np.float32)
+
+
+def markdown_table(config: GameConfig | None = None) -> str:
+    """``TABLE`` as a markdown table, with the bounds in ``config`` (default: the paper's)."""
+    config = config if config is not None else GameConfig()
+
+    def number(v: float) -> str:
+        if abs(abs(v) - math.pi) < 1e-12:
+            return "-pi" if v < 0 else "pi"
+        return f"{v:.3g}"
+
+    lines = ["| index | name | unit | bounds | meaning |", "|---|---|---|---|---|"]
+    for k, f in enumerate(TABLE):
+        lo, hi = f.bounds(config)
+        lines.append(f"| {k} | {f.name} | {f.unit} | [{number(lo)}, {number(hi)}] | {f.meaning} |")
+    return "\n".join(lines)
 
 
 def rate_bound(config: GameConfig) -> float:
