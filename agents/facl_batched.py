@@ -80,8 +80,9 @@ class BatchedFACL(ImprovedFACL):
     ) -> TrainingReport:
         """Play ``games`` games from ``starts`` (then from the sampler seeded with ``seed``),
         ``arenas`` at a time, driving every car of the agent's role, learning every step."""
-        from twocars.batch import BatchGame, steer_many
+        from twocars.batch import BatchGame
         from twocars.outcomes import OUTCOMES
+        from twocars.policies import steer_many
 
         cfg, p = self.config, self.params
         names = cfg.agents

@@ -115,7 +115,8 @@ def play_games_batched(
 ) -> list[dict[str, Any]]:
     """``play_games`` on batched arenas (``twocars.batch``): every start at once, the same
     outcomes as the single env."""
-    from twocars.batch import BatchGame, steer_many
+    from twocars.batch import BatchGame
+    from twocars.policies import steer_many
 
     game = BatchGame(config, len(starts))
     game.reset(list(starts))

@@ -54,11 +54,10 @@ def test_batched_arenas_reproduce_the_single_env(kwargs):
 
 @pytest.mark.parametrize("angles", [False, True])
 @pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2, "n_evaders": 2}])
-def test_mirrored_poses_equal_pymunks_bodies_bit_for_bit(kwargs, angles, monkeypatch):
-    monkeypatch.setattr(BatchGame, "pymunk_angles", angles)
+def test_mirrored_poses_equal_pymunks_bodies_bit_for_bit(kwargs, angles):
     cfg = twocars.make_config(**kwargs)
     rng = np.random.default_rng(3)
-    game = BatchGame(cfg, 50)
+    game = BatchGame(cfg, 50, pymunk_angles=angles)
     game.reset(rng=rng)
     resets = 0
     for _ in range(300):
@@ -74,12 +73,9 @@ def test_mirrored_poses_equal_pymunks_bodies_bit_for_bit(kwargs, angles, monkeyp
     assert resets > 50  # restarted arenas' bodies went where the arrays say
 
 
-def test_giving_pymunk_the_headings_plays_the_same_game(monkeypatch):
+def test_giving_pymunk_the_headings_plays_the_same_game():
     cfg = twocars.make_config()
-    games = []
-    for angles in (False, True):
-        monkeypatch.setattr(BatchGame, "pymunk_angles", angles)
-        games.append(BatchGame(cfg, 40))
+    games = [BatchGame(cfg, 40, pymunk_angles=angles) for angles in (False, True)]
     rng = np.random.default_rng(8)
     poses = sample_poses(cfg, np.random.default_rng(2), 40)
     for game in games:
@@ -130,13 +126,13 @@ def test_a_restarted_arena_plays_as_a_fresh_one():
 
 @pytest.mark.parametrize("bound", [1e-12, 1e-5, 0.0103, 0.1])
 def test_half_turn_series_are_as_long_as_the_bound_needs(bound):
-    from twocars.batch import _half_turn, _series
+    from twocars.series import half_turn, series
 
     half = np.linspace(-bound, bound, 20001)
-    cos, sin, sinc = _half_turn(half, _series(bound))
+    cos, sin, sinc = half_turn(half, series(bound))
     assert np.abs(cos - np.cos(half)).max() <= 2.3e-16  # within an ulp of np.cos, np.sin
     assert np.abs(sin - np.sin(half)).max() <= 2.3e-16 * bound
-    assert _series(0.2) is None  # np.cos beyond the series' range
+    assert series(0.2) is None  # np.cos beyond the series' range
 
 
 @pytest.mark.parametrize("turn_rate", [None, 4.0])  # Taylor series / np.cos of the half turns
@@ -403,7 +399,7 @@ def test_start_pool_hands_out_the_same_starts_whatever_the_sizes_taken():
 def test_malloc_tuning_applies_on_glibc():
     import platform
 
-    from twocars.batch import keep_freed_memory
+    from twocars.malloc import keep_freed_memory
 
     if platform.system() == "Linux" and platform.libc_ver()[0] == "glibc":
         assert keep_freed_memory() is True

@@ -43,8 +43,6 @@ chosen arenas (the vector env resets finished ones at the next step: Gymnasium's
 
 from __future__ import annotations
 
-import ctypes
-import ctypes.util
 import math
 import numbers
 import os
@@ -59,8 +57,10 @@ from twocars.arena import EVADER, PURSUER, _sensor
 from twocars.config import GameConfig
 from twocars.observation import ARRAY, index, rate_bound, relative
 from twocars.outcomes import TIME_OUT
+from twocars.policies import steer_many  # noqa: F401  (its former home; import it from policies)
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
-from twocars.starts import Start, sample_poses, validate_start, wrap_headings
+from twocars.series import half_turn, series
+from twocars.starts import Start, sample_poses, start_poses, validate_start, wrap_headings
 
 _VEL = pb.BodyFields.VELOCITY  # record: vx, vy
 _VEL_SPIN = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY  # record: vx, vy, w
@@ -69,38 +69,9 @@ _PAIRS = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
 
 
 _NONE = np.zeros(0, dtype=np.intp)
-_SERIES = 0.1  # rad: half turns up to this use the Taylor series of _half_turn
-_NEGLIGIBLE = 2.0**-60  # a series term below this (of 1) is dropped: far under half an ulp
 _D, _TD, _EPS_DOT, _LOS_RATE = index("distance", "target_distance", "eps_dot", "los_rate")
 
 
-def keep_freed_memory() -> bool:
-    """Ask glibc's malloc to keep freed memory instead of returning it to the system.
-
-    A step of 4096 arenas makes about a hundred temporary arrays of 64 KB (and a few of
-    0.5 MB); with glibc's defaults (trim above 128 KB of free heap, mmap from 128 KB) most of
-    them page-fault afresh, which costs more than their arithmetic (2.5x on the observation
-    kernel, measured). This raises the trim threshold to 256 MB and fixes the mmap threshold
-    at 32 MB for the process: it keeps up to that much freed memory for reuse. ``BatchGame``
-    calls it unless ``BatchGame.tune_malloc`` is False; elsewhere than glibc it does nothing.
-    Returns whether it applied.
-    """
-    global _MALLOC_TUNED
-    if _MALLOC_TUNED:
-        return True
-    try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        mallopt = libc.mallopt
-    except (OSError, AttributeError):
-        return False
-    m_trim_threshold, m_mmap_threshold = -1, -3  # glibc's malloc.h
-    _MALLOC_TUNED = bool(mallopt(m_trim_threshold, 256 << 20)) and bool(
-        mallopt(m_mmap_threshold, 32 << 20)
-    )
-    return _MALLOC_TUNED
-
-
-_MALLOC_TUNED = False
 _BYTES_PER_CAR = 6000  # measured: 3.6-4.6 KB per car (pymunk's body and shape, the arrays)
 
 
@@ -126,18 +97,17 @@ class BatchGame:
     frame) and ``heading`` (rad, not wrapped) are the cars' poses; arena ``a`` lies at
     ``offset[a]`` in the space."""
 
-    hash_count = 2.5
-    """Spatial hash table size, per arena (cells are one arena spacing wide)."""
-    tune_malloc = True
-    """Call ``keep_freed_memory()`` when an instance is made (see there)."""
-    pymunk_angles = False
-    """Also give pymunk the headings (as angular velocities: its bodies' angles are then the
-    headings, bit for bit). Off by default: pymunk does nothing with them (a car's sensor is
-    a disc about its centre, so no contact depends on the angle), and they cost Chipmunk a
-    sin and a cos per body per step (its transform) besides the writes: 12% of the step at
-    4096 arenas, measured. The game is the same either way (tested)."""
-
-    def __init__(self, config: GameConfig, n: int) -> None:
+    def __init__(
+        self, config: GameConfig, n: int, *, pymunk_angles: bool = False, hash_count: float = 2.5
+    ) -> None:
+        """``n`` arenas of ``config``. ``pymunk_angles``: also give pymunk the headings (as
+        angular velocities: its bodies' angles are then the headings, bit for bit). Off by
+        default: pymunk does nothing with them (a car's sensor is a disc about its centre,
+        so no contact depends on the angle), and they cost Chipmunk a sin and a cos per body
+        per step (its transform) besides the writes: 12% of the step at 4096 arenas,
+        measured. The game is the same either way (tested). ``hash_count``: pymunk's spatial
+        hash table size, per arena (cells are one arena spacing wide). For speed with many
+        arenas, call ``twocars.malloc.keep_freed_memory()`` once (process-wide)."""
         if config.realistic:
             raise ValueError("batched arenas play the ideal game: turn the realism options off")
         if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
@@ -151,8 +121,6 @@ class BatchGame:
                 "(half this machine's memory): use fewer arenas"
             )
         self.config, self.n = config, n
-        if self.tune_malloc:
-            keep_freed_memory()
         self.n_p, self.n_cars = config.n_pursuers, config.n_pursuers + config.n_evaders
         c, n_p = self.n_cars, self.n_p
         self.speed = np.array([config.pursuer_speed] * n_p + [config.evader_speed] * (c - n_p))
@@ -168,7 +136,7 @@ class BatchGame:
         origin = np.stack([(k % cols) * spacing, (k // cols) * spacing], axis=1)
         self.offset = origin + np.array([gap - x0, gap - y0])  # arena -> space frame, (n, 2)
         space = pymunk.Space()
-        space.use_spatial_hash(spacing, max(1000, int(self.hash_count * n)))
+        space.use_spatial_hash(spacing, max(1000, int(hash_count * n)))
         space.collision_persistence = 1  # the cached arbiters are this step's contacts
         self.bodies: list[pymunk.Body] = []
         r = config.car_radius
@@ -189,7 +157,7 @@ class BatchGame:
         if not np.array_equal(slots, np.arange(n * c)):
             raise RuntimeError("pymunk lists bodies out of insertion order: unsupported")
         # cars' records first, in insertion order; the static body's record is zero
-        self._angles = self.pymunk_angles
+        self._angles = bool(pymunk_angles)
         self._fields, width = (_VEL_SPIN, 3) if self._angles else (_VEL, 2)
         self._records = np.zeros((len(ids), width))
         self._car_records = self._records[: n * c].reshape(n, c, width)
@@ -223,7 +191,7 @@ class BatchGame:
         self._c, self._far = closing_speed(config), reinforcement_far(config)
         self._bounds = (x0, y0, x1, y1)
         self._before: tuple[np.ndarray, np.ndarray | None] | None = None
-        self._series = _series(0.5 * config.dt * self.max_turn.max())
+        self._series = series(0.5 * config.dt * self.max_turn.max())
         # per-car constants as whole (n, cars) arrays: numpy broadcasts a (cars,) row slowly
         self._speed, self._max_turn = np.tile(self.speed, (n, 1)), np.tile(self.max_turn, (n, 1))
         self._pursuer = np.tile(np.arange(c) < n_p, (n, 1))
@@ -401,7 +369,7 @@ class BatchGame:
         w = self._max_turn * np.clip(steering, -1.0, 1.0)  # Eqs 19-20
         w *= playing  # cars out of the game stand still
         half = (0.5 * dt) * w
-        cos_h, sin_h, sinc = _half_turn(half, self._series)
+        cos_h, sin_h, sinc = half_turn(half, self._series)
         v = self._speed * sinc  # along the chord of the arc: exact for a constant steering
         v *= playing
         # the chord's heading (mid-arc) and the new heading, by angle addition (no np.cos)
@@ -529,70 +497,6 @@ class BatchGame:
         return cars
 
 
-def start_poses(config: GameConfig, starts: list[Start]) -> np.ndarray:
-    """Starts (``{agent: (x, y, heading)}``) as a (k, cars, 3) array in agent order."""
-    names = config.agents
-    pose = np.array([[start[nm] for nm in names] for start in starts], dtype=np.float64)
-    return pose.reshape(len(starts), len(names), 3)
-
-
-def _series(bound: float) -> tuple[list[float], list[float]] | None:
-    """The Taylor coefficients of sin(h)/h and cos(h) in h**2 (1/(2k+1)!, 1/(2k)!, signs
-    alternating) for half turns |h| <= ``bound``, up to the last term that can exceed
-    ``_NEGLIGIBLE``; None above ``_SERIES`` (np.cos and np.sin then)."""
-    if bound > _SERIES:
-        return None
-    sinc, cos = [1.0], [1.0]
-    for k in range(1, 12):
-        power = bound ** (2 * k)
-        if power / math.factorial(2 * k) < _NEGLIGIBLE:
-            break
-        cos.append(1.0 / math.factorial(2 * k))
-        if power / math.factorial(2 * k + 1) >= _NEGLIGIBLE:
-            sinc.append(1.0 / math.factorial(2 * k + 1))
-    return sinc, cos
-
-
-def _horner(h2: np.ndarray, coefficients: list[float]) -> np.ndarray:
-    """sum_k (-1)**k coefficients[k] * h2**k."""
-    if len(coefficients) == 1:
-        return np.full_like(h2, coefficients[0])
-    acc = coefficients[-1] * h2
-    for a in coefficients[-2:0:-1]:
-        acc = (a - acc) * h2
-    return coefficients[0] - acc
-
-
-def _half_turn(
-    half: np.ndarray, series: tuple[list[float], list[float]] | None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """cos(h), sin(h) and sin(h)/h (1 at 0) of the half turns h: with ``series``
-    (``_series``) as Taylor series whose omitted terms are under 2**-60 of 1, 10x cheaper
-    than np.cos and np.sin (the default game's half turns, <= 0.0103 rad, need 4 terms)."""
-    if series is None:
-        cos, sin = np.cos(half), np.sin(half)
-        safe = np.where(half == 0.0, 1.0, half)
-        return cos, sin, np.where(half == 0.0, 1.0, sin / safe)
-    h2 = half * half
-    sinc = _horner(h2, series[0])
-    return _horner(h2, series[1]), half * sinc, sinc
-
-
 def _pack(values: list[np.ndarray]) -> np.ndarray:
     """The kernel's entries as observations (arenas, cars, SIZE), float32."""
     return np.stack(values, axis=-1, dtype=np.float32, casting="same_kind")
-
-
-def steer_many(policies: Any, obs: np.ndarray, alive: np.ndarray | None = None) -> np.ndarray:
-    """Steering of every car (of the ``alive`` mask) from per-car policies (a list, one per
-    car): a policy's ``batch(rows)`` when it has one, else row by row; 0 for the others."""
-    out = np.zeros(obs.shape[:2])
-    for i, policy in enumerate(policies):
-        rows = np.arange(obs.shape[0]) if alive is None else np.flatnonzero(alive[:, i])
-        if hasattr(policy, "batch"):  # a law with an array version (twocars.policies)
-            if len(rows):
-                out[rows, i] = policy.batch(obs[rows, i])
-            continue
-        for a in rows:
-            out[a, i] = policy(obs[a, i])
-    return out

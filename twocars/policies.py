@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -110,3 +111,18 @@ def pure_pursuit(config: GameConfig) -> Policy:
 def default_evader(config: GameConfig) -> Policy:
     """The scripted evader: ``seek_target`` with a target, ``flee`` without."""
     return seek_target(config) if config.target is not None else flee(config)
+
+
+def steer_many(policies: Any, obs: np.ndarray, alive: np.ndarray | None = None) -> np.ndarray:
+    """Steering of every car (of the ``alive`` mask) from per-car policies (a list, one per
+    car): a policy's ``batch(rows)`` when it has one, else row by row; 0 for the others."""
+    out = np.zeros(obs.shape[:2])
+    for i, policy in enumerate(policies):
+        rows = np.arange(obs.shape[0]) if alive is None else np.flatnonzero(alive[:, i])
+        if hasattr(policy, "batch"):  # a law with an array version (twocars.policies)
+            if len(rows):
+                out[rows, i] = policy.batch(obs[rows, i])
+            continue
+        for a in rows:
+            out[a, i] = policy(obs[a, i])
+    return out

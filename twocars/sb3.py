@@ -20,12 +20,12 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from twocars.batch import BatchGame, start_poses, steer_many
+from twocars.batch import BatchGame
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds
-from twocars.policies import Policy
+from twocars.policies import Policy, steer_many
 from twocars.single_agent import scripted_policies
-from twocars.starts import Start, StartPool
+from twocars.starts import Start, StartPool, start_poses
 
 
 class BatchedVecEnv(VecEnv):

@@ -236,3 +236,10 @@ def validate_start(config: GameConfig, start: Mapping[str, object] | str) -> Sta
             )
         out[name] = (x, y, th)
     return out
+
+
+def start_poses(config: GameConfig, starts: list[Start]) -> np.ndarray:
+    """Starts (``{agent: (x, y, heading)}``) as a (k, cars, 3) array in agent order."""
+    names = config.agents
+    pose = np.array([[start[nm] for nm in names] for start in starts], dtype=np.float64)
+    return pose.reshape(len(starts), len(names), 3)
