@@ -7,7 +7,8 @@ from typing import Any
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from twocars.env import PursuitEvasionEnv, check_action
+from twocars.actions import check_action
+from twocars.env import PursuitEvasionEnv
 
 
 class CheckedParallelToAEC(parallel_to_aec_wrapper):

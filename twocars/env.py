@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Mapping
 from typing import Any, ClassVar
@@ -12,11 +11,14 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from twocars import rules
+from twocars.actions import steering_value
 from twocars.arena import Arena, Contacts
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds, index, markdown_table, rate_bound, relative
-from twocars.outcomes import CAPTURED, PLAYING, TIME_OUT
+from twocars.outcomes import CAPTURED, TIME_OUT
+from twocars.realism import Camera, jittered_dt
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
+from twocars.schema import car_info, state_space
 from twocars.starts import Start, StartFilter, sample_start, validate_start, wrap_heading
 
 _F32 = np.float32
@@ -169,7 +171,7 @@ class PursuitEvasionEnv(ParallelEnv):
             a: spaces.Box(-1.0, 1.0, (1,), dtype=_F32) for a in self.possible_agents
         }
         self.agents: list[str] = []
-        self.state_space = _state_space(config)
+        self.state_space = state_space(config)
         self._arena = Arena(config)
         self._zero_obs = np.zeros(len(low), dtype=_F32)
         self._final: dict[str, dict[str, Any]] = {}  # keep: finished cars' final infos
@@ -183,7 +185,8 @@ class PursuitEvasionEnv(ParallelEnv):
         self._far = reinforcement_far(config)
         self._opponent = [0] * len(self._names)  # whom each car chases or watches
         self._steering = [0.0] * len(self._names)
-        self._realistic = config.realistic  # camera noise, jitter, packet loss, lag, filter
+        # camera noise, packet loss and the eps_dot filter (twocars.realism), None if off
+        self._camera = Camera(config, self._names) if config.realistic else None
         self._jitter = config.dt_jitter > 0
         self._one_on_one = len(self._names) == 2  # then the pairing never changes
         self._captures, self._reached = np.zeros(1, np.int64), np.zeros(1, np.int64)
@@ -233,15 +236,17 @@ class PursuitEvasionEnv(ParallelEnv):
         if self.render_mode is not None:  # start the trails now; draw only when asked
             self._make_renderer().reset(self)
         self._raw = [self._relative(i) for i in range(len(self._names))]
-        if self._realistic:
-            self._last_obs: dict[str, np.ndarray] = {}
-            self._rate_history = [[] for _ in self._names]
-            obs = self._observe_realistic(list(range(len(self._names))), self._raw, fresh=True)
+        if self._camera is not None:
+            self._camera.reset()
+            everyone = list(range(len(self._names)))
+            obs = self._camera.observe(
+                self._arena, self._opponent, everyone, self._raw, self._rng, fresh=True
+            )
         else:
             obs = {a: np.array(self._raw[i], dtype=_F32) for i, a in enumerate(self._names)}
         self._final = {}
         x, y, heading = self._arena.x, self._arena.y, self._arena.heading
-        infos = {a: _info(x[i], y[i], heading[i], 0.0) for i, a in enumerate(self._names)}
+        infos = {a: car_info(x[i], y[i], heading[i], 0.0) for i, a in enumerate(self._names)}
         if self.render_mode == "human":
             self.render()
         return obs, infos
@@ -261,12 +266,12 @@ class PursuitEvasionEnv(ParallelEnv):
             a = actions.get(names[i])
             if type(a) is np.ndarray and a.shape == (1,) and a.dtype.kind == "f":
                 v = float(a[0])
-                steering[i] = v if -1.0 <= v <= 1.0 else _steering(names[i], v)
+                steering[i] = v if -1.0 <= v <= 1.0 else steering_value(names[i], v)
             else:
                 if names[i] not in actions:
                     self._check_action_keys(actions)  # raises, naming the agents
-                steering[i] = _steering(names[i], a)
-        dt = self._draw_dt() if self._jitter else None  # a jittered step (Fig. 8)
+                steering[i] = steering_value(names[i], a)
+        dt = jittered_dt(self.config, self._rng) if self._jitter else None  # Fig. 8
         contacts = arena.step(steering, dt)  # the physics: one space.step(dt)
 
         before = self._raw
@@ -292,7 +297,7 @@ class PursuitEvasionEnv(ParallelEnv):
             for i in stopped:  # a car put out by a contact stops turning: its last view
                 raw[i] = self._relative(i)
         t = arena.time
-        infos = {names[i]: _info(x[i], y[i], heading[i], t) for i in playing}
+        infos = {names[i]: car_info(x[i], y[i], heading[i], t) for i in playing}
         if ended:
             terminations, truncations = self._finish(playing, ended, infos)
         else:
@@ -301,8 +306,8 @@ class PursuitEvasionEnv(ParallelEnv):
         if not self._one_on_one and arena.live and self._assign():
             for i in arena.live:  # some opponents changed: observe the new ones
                 raw[i] = self._relative(i)
-        if self._realistic:
-            obs = self._observe_realistic(playing, raw)
+        if self._camera is not None:
+            obs = self._camera.observe(arena, self._opponent, playing, raw, self._rng)
         else:
             obs = {names[i]: np.array(raw[i], dtype=_F32) for i in playing}
         if self._keep:
@@ -441,7 +446,7 @@ class PursuitEvasionEnv(ParallelEnv):
                     f"action for unknown agent {name!r}; agents are {self.possible_agents}"
                 )
             if name not in playing and action is not None:
-                _steering(name, action)  # a bad value is an error even when ignored
+                steering_value(name, action)  # a bad value is an error even when ignored
         missing = [a for a in playing if a not in actions]
         if missing:
             raise ValueError(f"missing actions for agents {missing}")
@@ -466,53 +471,6 @@ class PursuitEvasionEnv(ParallelEnv):
             x[i], y[i], heading[i], speed[i], a.turn[i], x[j], y[j], heading[j], speed[j],
             self._target, self._rate_max, self._car_radius,
         )  # fmt: skip
-
-    # ---- robot realism (the experiment preset; off by default) ----------------------------
-    def _draw_dt(self) -> float:
-        lo, hi = self.config.dt_range
-        return float(
-            np.clip(self.config.dt + self.config.dt_jitter * self._rng.standard_normal(), lo, hi)
-        )
-
-    def _observe_realistic(
-        self, playing: list[int], raw: list[tuple[float, ...]], fresh: bool = False
-    ) -> dict[str, np.ndarray]:
-        """What the agents see through the camera: every car's pose with Gaussian noise
-        (drawn once per car and step), eps_dot averaged over the last ``eps_dot_filter``
-        steps, and, with probability ``packet_loss``, the agent's previous observation."""
-        cfg, a, names, rng = self.config, self._arena, self._names, self._rng
-        n = len(names)
-        seen = raw
-        if cfg.position_noise or cfg.heading_noise:
-            ex = cfg.position_noise * rng.standard_normal(n)
-            ey = cfg.position_noise * rng.standard_normal(n)
-            eh = cfg.heading_noise * rng.standard_normal(n)
-            x = [a.x[i] + ex[i] for i in range(n)]
-            y = [a.y[i] + ey[i] for i in range(n)]
-            h = [a.heading[i] + eh[i] for i in range(n)]
-            seen = list(raw)
-            for i in playing:
-                j = self._opponent[i]
-                seen[i] = relative(
-                    x[i], y[i], h[i], a.v[i], a.turn[i], x[j], y[j], h[j], a.v[j],
-                    self._target, self._rate_max, self._car_radius,
-                )  # fmt: skip
-        lost = rng.random(n) < cfg.packet_loss if cfg.packet_loss and not fresh else None
-        obs = {}
-        for i in playing:
-            name = names[i]
-            if lost is not None and lost[i] and name in self._last_obs:
-                obs[name] = self._last_obs[name].copy()  # the packet was lost: act on the last
-                continue
-            values = np.array(seen[i], dtype=_F32)
-            if cfg.eps_dot_filter > 1:  # running average of eps_dot (the experiment's filter)
-                history = self._rate_history[i]
-                history.append(float(values[_EPS_DOT]))
-                del history[: -cfg.eps_dot_filter]
-                values[_EPS_DOT] = sum(history) / len(history)
-            self._last_obs[name] = values
-            obs[name] = values.copy()
-        return obs
 
     # ---- global state (centralised critics) ----------------------------------------------
     def state(self) -> np.ndarray:
@@ -556,53 +514,3 @@ class PursuitEvasionEnv(ParallelEnv):
 PursuitEvasionEnv.__doc__ = (PursuitEvasionEnv.__doc__ or "").replace(
     "{observation_table}", markdown_table().replace("\n", "\n    ")
 )  # the observation's one table (``twocars.observation.TABLE``), with the paper's bounds
-
-
-def _info(x: float, y: float, heading: float, time: float) -> dict[str, Any]:
-    """The info of a car still playing (the schema every info has). Its ``point`` is its own
-    position: not NaN, which PettingZoo's ``seed_test`` (``np.allclose``) and Tianshou's
-    buffer (``MalformedBufferError``) both refuse."""
-    return {
-        "pose": np.array((x, y, heading)),
-        "outcome": PLAYING,
-        "time": time,
-        "point": np.array((x, y)),
-    }
-
-
-def _state_space(config: GameConfig) -> spaces.Box:
-    low, high = bounds(config)
-    x, y, heading = (int(k) for k in index("x", "y", "heading"))
-    car_low = [low[x], low[y], -math.pi, 0.0]
-    car_high = [high[x], high[y], math.pi, 1.0]
-    n = len(config.agents)
-    target = [] if config.target is None else list(config.target)
-    return spaces.Box(
-        np.array(car_low * n + target, dtype=_F32),
-        np.array(car_high * n + target, dtype=_F32),
-        dtype=_F32,
-    )
-
-
-def check_action(agent: str, action: Any) -> float:
-    """The steering of ``agent``'s ``action`` in [-1, 1]; a bad action raises ``ValueError``
-    naming the agent (the parallel env's own check, for wrappers)."""
-    return _steering(agent, action)
-
-
-def _steering(name: str, a: Any) -> float:
-    """The action ``a`` of ``name`` as a float in [-1, 1]; bad input raises ``ValueError``:
-    anything but a real number of shape (1,) or () (strings, bytes, booleans and complex
-    numbers included), NaN or infinite values."""
-    try:
-        arr = None if a is None or isinstance(a, str | bytes) else np.asarray(a)
-    except (TypeError, ValueError):
-        arr = None
-    if arr is None or arr.dtype.kind not in "fiu" or arr.size != 1 or arr.ndim > 1:
-        raise ValueError(
-            f"action for agent {name!r} must be a real steering value of shape (1,), got {a!r}"
-        )
-    v = float(arr.reshape(-1)[0])
-    if not math.isfinite(v):
-        raise ValueError(f"action for agent {name!r} is not finite: {v}")
-    return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v

@@ -1,0 +1,41 @@
+"""The shapes every client stacks: the info of a car and the game's global state."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from twocars.config import GameConfig
+from twocars.observation import bounds, index
+from twocars.outcomes import PLAYING
+
+_F32 = np.float32
+
+
+def car_info(x: float, y: float, heading: float, time: float) -> dict[str, Any]:
+    """The info of a car still playing (the schema every info has). Its ``point`` is its own
+    position: not NaN, which PettingZoo's ``seed_test`` (``np.allclose``) and Tianshou's
+    buffer (``MalformedBufferError``) both refuse."""
+    return {
+        "pose": np.array((x, y, heading)),
+        "outcome": PLAYING,
+        "time": time,
+        "point": np.array((x, y)),
+    }
+
+
+def state_space(config: GameConfig) -> spaces.Box:
+    low, high = bounds(config)
+    x, y, heading = (int(k) for k in index("x", "y", "heading"))
+    car_low = [low[x], low[y], -math.pi, 0.0]
+    car_high = [high[x], high[y], math.pi, 1.0]
+    n = len(config.agents)
+    target = [] if config.target is None else list(config.target)
+    return spaces.Box(
+        np.array(car_low * n + target, dtype=_F32),
+        np.array(car_high * n + target, dtype=_F32),
+        dtype=_F32,
+    )
