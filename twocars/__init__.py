@@ -1,7 +1,10 @@
 """twocars: Givigi, Schwartz & Lu's (2010) pursuit-evasion game of two cars as a benchmark.
 
 ``import twocars`` registers ``twocars/PursuitEvasion-v0`` in PettingZoo's registry and the
-single-agent views ``twocars/Pursuer-v0`` and ``twocars/Evader-v0`` in Gymnasium's.
+single-agent views ``twocars/Pursuer-v0`` and ``twocars/Evader-v0`` in Gymnasium's, with
+``max_episode_steps`` = 500 (the game's default ``max_cycles``) and vector entry points on
+batched arenas (``twocars.vector``; ``gymnasium.make_vec(..., vectorization_mode=
+"vector_entry_point")``).
 """
 
 from __future__ import annotations
@@ -47,14 +50,16 @@ def _register() -> None:
     if "twocars/PursuitEvasion-v0" not in pettingzoo.parallel_registry:
         pettingzoo.register("parallel", "twocars/PursuitEvasion-v0", entry_point=parallel_env)
         pettingzoo.register("aec", "twocars/PursuitEvasion-v0", entry_point=env)
-    vector = {"Pursuer": "twocars.vector:PursuerVectorEnv"}  # batched arenas
-    for name, cls in (("Pursuer", "PursuerEnv"), ("Evader", "EvaderEnv")):
+    # the game's own time limit: gymnasium.make's TimeLimit truncates at the same step
+    steps = GameConfig().max_cycles
+    for name in ("Pursuer", "Evader"):
         env_id = f"twocars/{name}-v0"
         if env_id not in gymnasium.registry:
             gymnasium.register(
                 env_id,
-                entry_point=f"twocars.single_agent:{cls}",
-                vector_entry_point=vector.get(name),
+                entry_point=f"twocars.single_agent:{name}Env",
+                vector_entry_point=f"twocars.vector:{name}VectorEnv",  # batched arenas
+                max_episode_steps=steps,
             )
 
 

@@ -58,7 +58,7 @@ from twocars import rules
 from twocars.arena import EVADER, PURSUER, _sensor
 from twocars.config import GameConfig
 from twocars.observation import ARRAY, index, rate_bound, relative
-from twocars.outcomes import TIME_OUT
+from twocars.outcomes import CAPTURED, TIME_OUT
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
 from twocars.starts import Start, sample_poses, validate_start, wrap_headings
 
@@ -218,6 +218,9 @@ class BatchGame:
         self.opponent[:, :n_p] = n_p  # 1v1: fixed for good; N-player: _assign
         self._captures = np.zeros(n, dtype=np.int64)
         self._reached = np.zeros(n, dtype=np.int64)
+        self.capture_point = np.full((n, 2), np.nan)
+        """Where the last evader captured in each arena was (x, y in the arena's frame; NaN
+        before a capture): the interception point the single env reports."""
         self._cos, self._sin = np.ones((n, c)), np.zeros((n, c))
         self._rate_max = rate_bound(config)
         self._c, self._far = closing_speed(config), reinforcement_far(config)
@@ -333,6 +336,7 @@ class BatchGame:
         self.steps[which] = 0
         self._captures[which] = 0
         self._reached[which] = 0
+        self.capture_point[which] = np.nan
         if self.n_cars > 2:
             self._assign()  # the other arenas keep their opponents
         if self._before is not None:  # the restarted arenas' distances only
@@ -524,6 +528,12 @@ class BatchGame:
             self.config, playing, self._contacts(), on_target, outside, rewards, outcome,
             self._captures, self._reached,
         )  # fmt: skip
+        caught = cars[outcome.reshape(-1)[cars] == CAPTURED]  # ascending, as the single env's
+        if len(caught):  # the interception points (the last evader's, of several at once)
+            flat_x, flat_y = self.x.reshape(-1), self.y.reshape(-1)
+            self.capture_point[caught // self.n_cars] = np.stack(
+                [flat_x[caught], flat_y[caught]], axis=1
+            )
         self.alive.reshape(-1)[cars] = False  # out of the game, like Arena.remove
         self.turn.reshape(-1)[cars] = 0.0
         return cars

@@ -86,6 +86,27 @@ def bounds(config: GameConfig) -> tuple[np.ndarray, np.ndarray]:
     return low, high
 
 
+class Normalizer:
+    """The affine map of observation bounds (low, high) onto [-1, 1]: ``(obs - centre) /
+    half_width`` per entry, in float32 (the bounds' own precision). One place for this
+    arithmetic: the Gymnasium views and vector envs with ``normalize=True``, and
+    ``twocars.sb3.BatchedVecEnv(scale=True)`` use it."""
+
+    def __init__(self, low: np.ndarray, high: np.ndarray) -> None:
+        low, high = np.asarray(low, dtype=np.float32), np.asarray(high, dtype=np.float32)
+        self.centre = (high + low) / 2
+        self.half_width = (high - low) / 2
+
+    @classmethod
+    def of(cls, config: GameConfig) -> Normalizer:
+        """The map of ``bounds(config)``."""
+        return cls(*bounds(config))
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Observations (any leading shape) mapped to [-1, 1], float32."""
+        return ((obs - self.centre) / self.half_width).astype(np.float32)
+
+
 def rate_bound(config: GameConfig) -> float:
     """|eps_dot| bound: own turn rate plus the line of sight's rate at distance l/2."""
     vmax = config.pursuer_speed + config.evader_speed

@@ -29,16 +29,20 @@ BACKGROUND = (250, 250, 245)
 
 
 class Renderer:
-    """Keeps the trails and the pygame surface of one env."""
+    """Keeps the trails and the pygame surface of one env (or of one arena: the ``*_arena``
+    methods take any object with the ``twocars.arena.Arena`` attributes ``x``, ``y``,
+    ``heading``, ``alive``, ``live``, ``n_cars`` and ``n_pursuers``). ``scale``: screen
+    pixels per arena pixel."""
 
-    def __init__(self, config: GameConfig, mode: str, fps: int) -> None:
+    def __init__(self, config: GameConfig, mode: str, fps: int, scale: float = SCALE) -> None:
         self.config = config
         self.mode = mode
         self.fps = fps
+        self.scale = scale
         x0, y0, x1, y1 = config.arena
         self.size = (
-            int((x1 - x0 + 2 * MARGIN) * SCALE),
-            int((y1 - y0 + 2 * MARGIN) * SCALE),
+            int((x1 - x0 + 2 * MARGIN) * scale),
+            int((y1 - y0 + 2 * MARGIN) * scale),
         )
         self.trails: list[list[tuple[float, float]]] = []
         self.window: Any = None
@@ -52,19 +56,29 @@ class Renderer:
 
     def to_screen(self, x: float, y: float) -> tuple[int, int]:
         x0, _, _, y1 = self.config.arena
-        return (round((x - x0 + MARGIN) * SCALE), round((y1 - y + MARGIN) * SCALE))
+        return (round((x - x0 + MARGIN) * self.scale), round((y1 - y + MARGIN) * self.scale))
 
     def reset(self, env: Any) -> None:
-        arena = env._arena
-        self.trails = [[(arena.x[i], arena.y[i])] for i in range(arena.n_cars)]
+        self.reset_arena(env._arena)
 
     def record(self, env: Any) -> None:
-        arena = env._arena
+        self.record_arena(env._arena)
+
+    def draw(self, env: Any) -> np.ndarray | None:
+        return self.draw_arena(env._arena)
+
+    def reset_arena(self, arena: Any) -> None:
+        """Start the trails at the cars' poses."""
+        self.trails = [[(arena.x[i], arena.y[i])] for i in range(arena.n_cars)]
+
+    def record_arena(self, arena: Any) -> None:
+        """Extend the trails of the cars in the game."""
         for i in arena.live:
             self.trails[i].append((arena.x[i], arena.y[i]))
 
-    def draw(self, env: Any) -> np.ndarray | None:
-        cfg, arena, s = self.config, env._arena, self.surface
+    def draw_arena(self, arena: Any) -> np.ndarray | None:
+        """Draw the arena; an H x W x 3 uint8 frame in ``rgb_array`` mode, else None."""
+        cfg, s, scale = self.config, self.surface, self.scale
         s.fill(BACKGROUND)
         x0, y0, x1, y1 = cfg.arena
         left, top = self.to_screen(x0, y1)
@@ -72,7 +86,7 @@ class Renderer:
         pygame.draw.rect(s, WALL_COLOUR, (left, top, right - left, bottom - top), width=2)
         if cfg.target is not None:
             pygame.draw.circle(
-                s, TARGET_COLOUR, self.to_screen(*cfg.target), round(cfg.target_radius * SCALE)
+                s, TARGET_COLOUR, self.to_screen(*cfg.target), round(cfg.target_radius * scale)
             )
         for i in range(arena.n_cars):
             colour = PURSUER_COLOUR if i < arena.n_pursuers else EVADER_COLOUR
@@ -82,10 +96,10 @@ class Renderer:
                     s, _tint(colour, 0.5), False, [self.to_screen(*p) for p in trail], 2
                 )
             centre = self.to_screen(arena.x[i], arena.y[i])
-            r = round(cfg.car_radius * SCALE)
+            r = max(1, round(cfg.car_radius * scale))
             if i < arena.n_pursuers:  # capture disc: an evader's centre inside it is captured
                 pygame.draw.circle(
-                    s, _tint(colour, 0.7), centre, round(cfg.capture_radius * SCALE), 1
+                    s, _tint(colour, 0.7), centre, round(cfg.capture_radius * scale), 1
                 )
             pygame.draw.circle(s, colour, centre, r, 0 if arena.alive[i] else 2)
             th = arena.heading[i]

@@ -6,8 +6,8 @@ observation in ``infos[i]["terminal_observation"]`` and ``infos[i]["TimeLimit.tr
 set on a time out. The other cars follow ``twocars.single_agent.scripted_policies`` (or the
 ``policies`` given; a policy with an array version ``batch(rows)`` is applied to every game
 at once). Games start from ``starts`` in order, then from the seeded sampler. With
-``scale=True`` observations are divided by their bounds' half-widths (every entry in
-[-1, 1], as ``baselines.ppo.Scaled``). Needs stable-baselines3 (``pip install
+``scale=True`` observations are mapped from their bounds to [-1, 1]
+(``twocars.observation.Normalizer``, as ``normalize=True`` in the Gymnasium views). Needs stable-baselines3 (``pip install
 'twocars[rl]'``).
 """
 
@@ -22,7 +22,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from twocars.batch import BatchGame, start_poses, steer_many
 from twocars.config import GameConfig, make_config
-from twocars.observation import bounds
+from twocars.observation import Normalizer, bounds
 from twocars.policies import Policy
 from twocars.single_agent import scripted_policies
 from twocars.starts import Start, StartPool
@@ -49,7 +49,7 @@ class BatchedVecEnv(VecEnv):
         self.learner = learner
         self._car = self.config.agents.index(learner)
         low, high = bounds(self.config)
-        self._centre, self._scale = ((high + low) / 2, (high - low) / 2) if scale else (0.0, 1.0)
+        self._normalize = Normalizer(low, high) if scale else None
         space = spaces.Box(-1.0, 1.0, low.shape, np.float32) if scale else spaces.Box(low, high)
         super().__init__(num_envs, space, spaces.Box(-1.0, 1.0, (1,), np.float32))
         self._rest = [k for k, a in enumerate(self.config.agents) if a != learner]
@@ -68,7 +68,8 @@ class BatchedVecEnv(VecEnv):
         self.game.reset_poses(np.concatenate([poses, drawn]), which)
 
     def _view(self, obs: np.ndarray) -> np.ndarray:
-        return ((obs[:, self._car] - self._centre) / self._scale).astype(np.float32)
+        own = obs[:, self._car]
+        return own.astype(np.float32) if self._normalize is None else self._normalize(own)
 
     def reset(self) -> np.ndarray:
         self._restart(np.arange(self.num_envs))

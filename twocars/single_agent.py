@@ -3,20 +3,33 @@
 ``twocars/Pursuer-v0``: the learner is ``pursuer_0``; evaders follow the paper's
 target-seeking law (``flee`` in the classic game). ``twocars/Evader-v0``: the learner is
 ``evader_0`` against pure-pursuit pursuers. Any other ``policies`` can be given per agent.
-Observation, action and reward are the learner's in the parallel env; the episode
-terminates when the learner's game is decided and truncates at ``max_cycles``.
+Observation, action and reward are the learner's in the parallel env (``normalize=True``:
+the observation mapped from its bounds to [-1, 1], ``twocars.observation.Normalizer``); the
+episode terminates when the learner's game is decided and truncates at ``max_cycles``.
+
+Episode length: the game truncates itself after ``max_cycles`` steps (default 500), with
+outcome ``time_out`` in the info. Both ids are registered with ``max_episode_steps`` = 500,
+the game's default ``max_cycles``, so by default ``gymnasium.make``'s ``TimeLimit`` and the
+game truncate at the same step. To change the length, pass ``max_cycles=N``: the game
+truncates itself (outcome ``time_out``); above 500 also pass ``max_episode_steps=N`` (or -1:
+no ``TimeLimit``). ``gymnasium.make(..., max_episode_steps=N)`` alone also gives episodes
+of at most N steps, but Gymnasium's ``TimeLimit`` does not tell the env, so when N is below
+``max_cycles`` the last info still says outcome 0 (playing). The vector entry points
+(``twocars.vector``) get ``max_episode_steps`` from ``make_vec`` and cap ``max_cycles`` with
+it: there the game always truncates itself.
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 
 from twocars.config import GameConfig
 from twocars.env import PursuitEvasionEnv
+from twocars.observation import Normalizer
 from twocars.policies import Policy, default_evader, pure_pursuit
 
 
@@ -42,7 +55,14 @@ def scripted_policies(
 
 
 class SingleAgentView(gym.Env):
-    """The parallel env seen by one learner (``learner``), the others driven by policies."""
+    """The parallel env seen by one learner (``learner``), the others driven by policies.
+    ``normalize=True``: observations mapped from their bounds to [-1, 1]. Other keyword
+    arguments go to ``PursuitEvasionEnv`` (config fields, ``preset``, ``max_cycles``, ...)."""
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": list(PursuitEvasionEnv.metadata["render_modes"]),
+        "render_fps": PursuitEvasionEnv.metadata["render_fps"],
+    }
 
     def __init__(
         self,
@@ -50,15 +70,19 @@ class SingleAgentView(gym.Env):
         policies: Mapping[str, Policy] | None = None,
         config: GameConfig | None = None,
         render_mode: str | None = None,
+        normalize: bool = False,
         **kwargs: Any,
     ) -> None:
         self.game = PursuitEvasionEnv(config, render_mode=render_mode, **kwargs)
         self.policies = scripted_policies(self.game.config, learner, policies)
         self.learner = learner
-        self.observation_space = self.game.observation_space(learner)
+        space = self.game.observation_space(learner)
+        self._normalize = Normalizer(space.low, space.high) if normalize else None
+        if normalize:
+            space = gym.spaces.Box(-1.0, 1.0, space.shape, dtype=np.float32)
+        self.observation_space = space
         self.action_space = self.game.action_space(learner)
         self.render_mode = render_mode
-        self.metadata = PursuitEvasionEnv.metadata
         self._obs: dict[str, np.ndarray] = {}
 
     @property
@@ -70,7 +94,10 @@ class SingleAgentView(gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self._obs, infos = self.game.reset(seed=seed, options=options)
-        return self._obs[self.learner], infos[self.learner]
+        return self._view(self._obs[self.learner]), infos[self.learner]
+
+    def _view(self, obs: np.ndarray) -> np.ndarray:
+        return obs if self._normalize is None else self._normalize(obs)
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         game, learner = self.game, self.learner
@@ -84,7 +111,7 @@ class SingleAgentView(gym.Env):
         self._obs = obs
         # other cars may have finished while the learner plays on: they leave ``agents``
         return (
-            obs[learner],
+            self._view(obs[learner]),
             float(rewards[learner]),
             bool(terms[learner]),
             bool(truncs[learner]),

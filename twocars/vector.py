@@ -1,18 +1,38 @@
-"""A Gymnasium ``VectorEnv`` of the pursuer's view on batched arenas (``twocars.batch``).
+"""Gymnasium ``VectorEnv``s of one car's view on batched arenas (``twocars.batch``).
 
 ``gymnasium.make_vec("twocars/Pursuer-v0", num_envs=4096,
-vectorization_mode="vector_entry_point")`` returns it: ``num_envs`` games in one pymunk
-space, the learner being each game's ``pursuer_0`` and every other car following the
-scripted laws of ``twocars.single_agent`` (applied car by car). Autoreset mode: next step
-(Gymnasium's default): the step after a game ends resets it, ignoring that step's action,
-and returns its first observation with reward 0. ``infos`` holds, per game, ``outcome``
-(the code of ``twocars.batch.OUTCOMES``, 0 while playing) and its mask ``_outcome``.
+vectorization_mode="vector_entry_point")`` returns a ``PursuerVectorEnv``, and
+``"twocars/Evader-v0"`` an ``EvaderVectorEnv``: ``num_envs`` games in one pymunk space, the
+learner being each game's ``pursuer_0`` (``evader_0``) and every other car following the
+scripted laws of ``twocars.single_agent`` (the paper's evader, pure-pursuit pursuers; or
+the ``policies`` given), applied to every game at once (``twocars.batch.steer_many``).
+``SingleAgentVectorEnv(num_envs, learner=...)`` takes any car as the learner.
+
+Autoreset mode: next step (Gymnasium's default): the step after a game ends resets it,
+ignoring that step's action, and returns its first observation with reward 0.
+
+``infos`` follow the single view's schema, stacked as Gymnasium's ``sync`` mode stacks them:
+``pose`` (n, 3) float64 (x, y, heading), ``outcome`` (n,) int (``twocars.OUTCOMES``, 0 while
+playing), ``time`` (n,) float64 (s of game time), ``point`` (n, 2) float64 (the interception
+point of a capture, else the car's own position, as the single env's), each with its mask
+``_pose``, ``_outcome``, ... (all True: every game has every key). On an autoreset step the
+info is the reset one (outcome 0, time 0, the start position).
+
+Options: ``max_episode_steps`` (which ``make_vec`` passes: the registered 500 unless given)
+caps the games' ``max_cycles``, so that a game is truncated by the game itself (outcome
+``time_out``) after ``min(max_cycles, max_episode_steps)`` steps, as long as ``sync`` mode's
+episodes (-1 or None: no cap). ``normalize=True`` maps the observations from their bounds to
+[-1, 1] (``twocars.observation.Normalizer``). ``render_mode="rgb_array"``: ``render()``
+returns one RGB image of the first arenas (up to ``RENDERED``, on a grid of up to 4 x 4),
+drawn by ``twocars.render`` (pygame-ce).
 """
 
 from __future__ import annotations
 
+import math
+import numbers
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
@@ -21,36 +41,113 @@ from gymnasium.vector.utils import batch_space
 
 from twocars.batch import BatchGame, steer_many
 from twocars.config import GameConfig, make_config
-from twocars.observation import bounds
+from twocars.env import PursuitEvasionEnv
+from twocars.observation import Normalizer, bounds
+from twocars.outcomes import CAPTURED
+from twocars.policies import Policy
 from twocars.single_agent import scripted_policies
 from twocars.starts import StartPool
 
+RENDERED = 16
+"""How many arenas ``render()`` draws at most (the first ones)."""
 
-class PursuerVectorEnv(VectorEnv):
-    """``num_envs`` pursuer views of the game on batched arenas."""
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}  # noqa: RUF012
+def episode_limit(config: GameConfig, max_episode_steps: int | None) -> GameConfig:
+    """``config`` with ``max_cycles`` capped at ``max_episode_steps`` (None or -1: no cap;
+    anything else must be a positive integer)."""
+    if max_episode_steps is None or (
+        isinstance(max_episode_steps, numbers.Integral) and max_episode_steps == -1
+    ):
+        return config
+    if (
+        isinstance(max_episode_steps, bool)
+        or not isinstance(max_episode_steps, numbers.Integral)
+        or max_episode_steps < 1
+    ):
+        raise ValueError(
+            f"max_episode_steps must be a positive integer (or None, -1: no limit), "
+            f"got {max_episode_steps!r}"
+        )
+    if max_episode_steps < config.max_cycles:
+        return config.replace(max_cycles=int(max_episode_steps))
+    return config
+
+
+class _ArenaRow:
+    """One batched arena seen as a ``twocars.arena.Arena`` by the renderer."""
+
+    def __init__(self, game: BatchGame, a: int) -> None:
+        self.x, self.y, self.heading = game.x[a], game.y[a], game.heading[a]
+        self.alive = game.alive[a]
+        self.live = np.flatnonzero(self.alive).tolist()
+        self.n_cars, self.n_pursuers = game.n_cars, game.n_p
+
+
+class SingleAgentVectorEnv(VectorEnv):
+    """``num_envs`` games on batched arenas seen by one car, ``learner``."""
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+        "render_modes": ["rgb_array"],
+        "render_fps": PursuitEvasionEnv.metadata["render_fps"],
+    }
 
     def __init__(
-        self, num_envs: int = 1, config: GameConfig | None = None, **overrides: Any
+        self,
+        num_envs: int = 1,
+        config: GameConfig | None = None,
+        *,
+        learner: str = "pursuer_0",
+        policies: Mapping[str, Policy] | None = None,
+        render_mode: str | None = None,
+        normalize: bool = False,
+        max_episode_steps: int | None = None,
+        **overrides: Any,
     ) -> None:
-        overrides.pop("max_episode_steps", None)
-        self.config = config if config is not None else make_config(**overrides)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"unknown render_mode {render_mode!r} for the vector env; valid: "
+                f"{self.metadata['render_modes']} (or None)"
+            )
+        if config is None:
+            config = make_config(**overrides)
+        elif overrides:
+            config = config.replace(**overrides)
+        self.config = episode_limit(config, max_episode_steps)
+        self.learner = learner
+        others = scripted_policies(self.config, learner, policies)
+        self._car = self.config.agents.index(learner)
+        self._rest = [k for k, a in enumerate(self.config.agents) if a != learner]
+        self._laws = [others[self.config.agents[k]] for k in self._rest]
         self.num_envs = int(num_envs)
         self.game = BatchGame(self.config, self.num_envs)
         low, high = bounds(self.config)
-        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._normalize = Normalizer(low, high) if normalize else None
+        if normalize:
+            self.single_observation_space = spaces.Box(-1.0, 1.0, low.shape, dtype=np.float32)
+        else:
+            self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
         self.single_action_space = spaces.Box(-1.0, 1.0, (1,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        others = scripted_policies(self.config, "pursuer_0")
-        self._scripted = [others.get(a) for a in self.config.agents]
+        self.render_mode = render_mode
+        self._renderers: list[Any] = []
+        if render_mode is not None:
+            from twocars.render import Renderer  # pygame only when rendering
+
+            shown = min(self.num_envs, RENDERED)
+            scale = {1: 3, 2: 2}.get(math.ceil(math.sqrt(shown)), 1)
+            fps = self.metadata["render_fps"]
+            self._renderers = [Renderer(self.config, render_mode, fps, scale) for _ in range(shown)]
         self._starts = StartPool(self.config, np.random.default_rng(), max(self.num_envs, 1024))
         self._done = np.zeros(self.num_envs, dtype=bool)
         self._reset_done = False
         self._obs = np.zeros((self.num_envs, self.game.n_cars, len(low)), np.float32)
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+    # ---- the Gymnasium API --------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         if seed is not None:
             self._starts = StartPool(self.config, np.random.default_rng(seed), self._starts.size)
         starts = (options or {}).get("initial_state")
@@ -64,9 +161,13 @@ class PursuerVectorEnv(VectorEnv):
         self._reset_done = True
         self._done[:] = False
         self._obs = self.game.observe()
-        return self._obs[:, 0].copy(), {}
+        for a, renderer in enumerate(self._renderers):
+            renderer.reset_arena(_ArenaRow(self.game, a))
+        return self._view(self._obs), self._infos(np.zeros(self.num_envs, dtype=np.int64))
 
-    def step(self, actions: np.ndarray):
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         if not self._reset_done:
             raise RuntimeError("step() before reset(): call reset() first")
         actions = np.asarray(actions)
@@ -78,22 +179,92 @@ class PursuerVectorEnv(VectorEnv):
                 f"actions must be real numbers of shape ({self.num_envs}, 1) or "
                 f"({self.num_envs},), got {actions.dtype} of shape {actions.shape}"
             )
-        actions = actions.astype(np.float64).reshape(self.num_envs, 1)
-        steering = steer_many(self._scripted[1:], self._obs[:, 1:], self.game.alive[:, 1:])
-        steering = np.concatenate([np.zeros((self.num_envs, 1)), steering], axis=1)
-        steering[:, 0] = actions[:, 0]
+        game, car, rest = self.game, self._car, self._rest
+        steering = np.zeros((self.num_envs, game.n_cars))
+        steering[:, rest] = steer_many(self._laws, self._obs[:, rest], game.alive[:, rest])
+        steering[:, car] = actions.astype(np.float64).reshape(self.num_envs)
         steering[self._done] = 0.0
-        obs, rewards, terminated, truncated, outcome = self.game.step(steering)
-        reward = rewards[:, 0].copy()
-        term, trunc = terminated[:, 0].copy(), truncated[:, 0].copy()
-        code = outcome[:, 0].copy()
-        if self._done.any():  # next-step autoreset of the games that ended last step
-            which = self._done
-            fresh = np.flatnonzero(which)
-            self.game.reset_poses(self._starts.take(len(fresh)), fresh)
-            obs[fresh] = self.game.observe(fresh)
-            reward[which], term[which], trunc[which], code[which] = 0.0, False, False, 0
+        obs, rewards, terminated, truncated, outcome = game.step(steering)
+        reward = rewards[:, car].copy()
+        term, trunc = terminated[:, car].copy(), truncated[:, car].copy()
+        code = outcome[:, car].copy()
+        fresh = np.flatnonzero(self._done)
+        if len(fresh):  # next-step autoreset of the games that ended last step
+            game.reset_poses(self._starts.take(len(fresh)), fresh)
+            obs[fresh] = game.observe(fresh)
+            reward[fresh], term[fresh], trunc[fresh], code[fresh] = 0.0, False, False, 0
+        self._record(fresh)
         self._done = term | trunc
         self._obs = obs
-        infos = {"outcome": code, "_outcome": code > 0}
-        return obs[:, 0].copy(), reward, term, trunc, infos
+        return self._view(obs), reward, term, trunc, self._infos(code)
+
+    def render(self) -> np.ndarray | None:
+        """The first arenas (up to ``RENDERED``) on a grid, one H x W x 3 uint8 image (with
+        ``render_mode="rgb_array"``; else None)."""
+        if not self._renderers:
+            return None
+        frames = [r.draw_arena(_ArenaRow(self.game, a)) for a, r in enumerate(self._renderers)]
+        cols = math.ceil(math.sqrt(len(frames)))
+        rows = math.ceil(len(frames) / cols)
+        h, w, _ = frames[0].shape
+        from twocars.render import BACKGROUND
+
+        image = np.empty((rows * h, cols * w, 3), dtype=np.uint8)
+        image[:] = BACKGROUND
+        for k, frame in enumerate(frames):
+            r, c = divmod(k, cols)
+            image[r * h : (r + 1) * h, c * w : (c + 1) * w] = frame
+        return image
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for renderer in getattr(self, "_renderers", ()):  # also when __init__ failed
+            renderer.close()
+
+    # ---- helpers ------------------------------------------------------------------------
+    def _view(self, obs: np.ndarray) -> np.ndarray:
+        own = obs[:, self._car]
+        return own.copy() if self._normalize is None else self._normalize(own)
+
+    def _infos(self, code: np.ndarray) -> dict[str, Any]:
+        """The learner's infos, stacked (see the module's docstring)."""
+        game, car, n = self.game, self._car, self.num_envs
+        pose = np.stack([game.x[:, car], game.y[:, car], game.heading[:, car]], axis=1)
+        point = pose[:, :2].copy()
+        if car < game.n_p:  # a pursuer's capture: the evader's position, as the single env
+            captured = code == CAPTURED
+            point[captured] = game.capture_point[captured]
+        infos: dict[str, Any] = {
+            "pose": pose,
+            "outcome": code.astype(int),
+            "time": game.steps * float(self.config.dt),
+            "point": point,
+        }
+        every = np.ones(n, dtype=np.bool_)
+        for key in list(infos):
+            infos[f"_{key}"] = every.copy()
+        return infos
+
+    def _record(self, fresh: np.ndarray) -> None:
+        """Extend the trails of the drawn arenas; restart those of the ones just reset."""
+        restarted = set(fresh.tolist())
+        for a, renderer in enumerate(self._renderers):
+            if a in restarted:
+                renderer.reset_arena(_ArenaRow(self.game, a))
+            else:
+                renderer.record_arena(_ArenaRow(self.game, a))
+
+
+class PursuerVectorEnv(SingleAgentVectorEnv):
+    """``twocars/Pursuer-v0``'s vector entry point: the learner is each game's ``pursuer_0``
+    against the paper's evader."""
+
+    def __init__(self, num_envs: int = 1, config: GameConfig | None = None, **kwargs: Any) -> None:
+        super().__init__(num_envs, config, learner="pursuer_0", **kwargs)
+
+
+class EvaderVectorEnv(SingleAgentVectorEnv):
+    """``twocars/Evader-v0``'s vector entry point: the learner is each game's ``evader_0``
+    against pure-pursuit pursuers."""
+
+    def __init__(self, num_envs: int = 1, config: GameConfig | None = None, **kwargs: Any) -> None:
+        super().__init__(num_envs, config, learner="evader_0", **kwargs)
