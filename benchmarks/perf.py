@@ -1,23 +1,28 @@
-"""Env-steps per second of the 1v1 parallel env, beside MPE2's ``simple_tag_v3`` when installed.
+"""Env-steps per second of the 1v1 parallel env, beside MPE2's ``simple_tag`` when installed.
 
     python -m benchmarks.perf [--steps 100000] [--repeats 5] [--json out.json]
                               [--batch 4096] [--evaluate 1000]
 
 Both envs are stepped with random actions drawn beforehand (so the timing is the env's, not
 the sampler's), resetting whenever a game ends; each figure is the median of ``--repeats``
-runs, measured in the same process, and the ratio compares the medians. MPE2's game is
-``simple_tag_v3`` with one adversary, one good agent and no obstacles, continuous actions.
-``--batch N`` also times N batched arenas, pymunk's share of their step alone (the ceiling
-the physics sets), and VMAS's ``simple_tag`` 1v1 with N envs on one CPU thread when vmas is
-installed; ``--evaluate N`` the evaluation of agents on N starts.
+runs, measured in the same process, and the ratio compares the medians. MPE2's game is its
+highest ``simple_tag_v*`` module (``simple_tag_v4`` in mpe2 1.2, ``simple_tag_v3`` before;
+named in the result's ``mpe2_module``) with one adversary, one good agent and no obstacles,
+continuous actions. ``--batch N`` also times N batched arenas, pymunk's share of their step
+alone (the ceiling the physics sets), and VMAS's ``simple_tag`` 1v1 with N envs on one CPU
+thread when vmas is installed; ``--evaluate N`` the evaluation of agents on N starts.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import pkgutil
+import re
 import statistics
 import time
 from collections.abc import Callable
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -48,13 +53,29 @@ def steps_per_second(make_env: Callable[[], Any], steps: int, seed: int = 0) -> 
     return steps / elapsed
 
 
-def mpe2_factory() -> Callable[[], Any] | None:
-    """MPE2 simple_tag 1v1 without obstacles, or None when mpe2 is not installed."""
+def mpe2_simple_tag() -> ModuleType | None:
+    """MPE2's highest ``simple_tag_v*`` module (v4 in mpe2 1.2, v3 before), or None when
+    mpe2 is not installed (or has none)."""
     try:
-        from mpe2 import simple_tag_v3
+        import mpe2
     except ImportError:
         return None
-    return lambda: simple_tag_v3.parallel_env(
+    versions = []
+    for info in pkgutil.iter_modules(mpe2.__path__):
+        match = re.fullmatch(r"simple_tag_v(\d+)", info.name)
+        if match:
+            versions.append((int(match.group(1)), info.name))
+    if not versions:
+        return None
+    return importlib.import_module(f"mpe2.{max(versions)[1]}")
+
+
+def mpe2_factory() -> Callable[[], Any] | None:
+    """MPE2 simple_tag 1v1 without obstacles, or None when mpe2 is not installed."""
+    module = mpe2_simple_tag()
+    if module is None:
+        return None
+    return lambda: module.parallel_env(
         num_good=1, num_adversaries=1, num_obstacles=0, max_cycles=500, continuous_actions=True
     )
 
@@ -77,6 +98,7 @@ def measure(steps: int, repeats: int) -> dict[str, Any]:
     if mpe2 is not None:
         med = result["median_steps_per_s"]
         result["ratio_vs_mpe2"] = med["twocars"] / med["mpe2_simple_tag"]
+        result["mpe2_module"] = mpe2_simple_tag().__name__  # type: ignore[union-attr]
     return result
 
 
@@ -186,7 +208,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     for name, value in result["median_steps_per_s"].items():
         print(f"{name:>18}: {value:>10,.0f} env-steps/s (median of {args.repeats})")
     if "ratio_vs_mpe2" in result:
-        print(f"{'ratio':>18}: {result['ratio_vs_mpe2']:.1f}x MPE2")
+        print(f"{'ratio':>18}: {result['ratio_vs_mpe2']:.1f}x MPE2 ({result['mpe2_module']})")
     else:
         print("mpe2 not installed (pip install 'twocars[peers]'): no ratio")
     if args.batch:

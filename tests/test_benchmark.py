@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
@@ -225,13 +226,40 @@ def test_perf_benchmark_measures_both_envs(tmp_path):
     )
     assert result["median_steps_per_s"]["twocars"] > 0
     assert json.loads((tmp_path / "perf.json").read_text())["repeats"] == 2
-    if "mpe2_simple_tag" in result["median_steps_per_s"]:
-        assert result["ratio_vs_mpe2"] > 0
+    if importlib.util.find_spec("mpe2") is not None:  # installed: it must be measured
+        assert result["median_steps_per_s"]["mpe2_simple_tag"] > 0
+        assert result["ratio_vs_mpe2"] > 0 and result["mpe2_module"].startswith("mpe2.simple_tag_v")
+    else:
+        assert "mpe2_simple_tag" not in result["median_steps_per_s"]
     assert result["batched"]["arenas"] == 32 and len(result["batched"]["runs"]) == 2
     assert result["batched"]["median_steps_per_s"] > 0 and result["batched"]["pymunk_step_s"] > 0
-    if "vmas_steps_per_s" in result["batched"]:
-        assert result["batched"]["ratio_vs_vmas"] > 0
+    if importlib.util.find_spec("vmas") is not None and importlib.util.find_spec("torch"):
+        assert result["batched"]["vmas_steps_per_s"] > 0 and result["batched"]["ratio_vs_vmas"] > 0
+    else:
+        assert "vmas_steps_per_s" not in result["batched"]
     assert set(result["evaluation_s"]) == set(perf.EVALUATED)
+
+
+def test_perf_takes_mpe2s_highest_simple_tag_module(tmp_path, monkeypatch):
+    from benchmarks import perf
+
+    package = tmp_path / "mpe2"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    for name in ("simple_tag_v3", "simple_tag_v12", "simple_tag_v4", "simple_tagger_v99"):
+        (package / f"{name}.py").write_text(f"NAME = {name!r}\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+
+    def mpe2_modules() -> list[str]:
+        return [m for m in sys.modules if m == "mpe2" or m.startswith("mpe2.")]
+
+    for name in mpe2_modules():
+        monkeypatch.delitem(sys.modules, name)  # the real modules come back at teardown
+    try:
+        assert perf.mpe2_simple_tag().NAME == "simple_tag_v12"
+    finally:
+        for name in mpe2_modules():  # the fake ones go for good
+            del sys.modules[name]
 
 
 def test_independent_learners_and_ppo_self_play(tmp_path):
