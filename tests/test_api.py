@@ -88,9 +88,10 @@ def test_max_cycles_is_read_at_step_time():
 
 @pytest.mark.parametrize("cls", [PursuerEnv, EvaderEnv])
 def test_gymnasium_and_sb3_checkers(cls):
+    gym_check_env(cls(), skip_render_check=True)
+    pytest.importorskip("stable_baselines3")  # the API tests also run on the core packages
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    gym_check_env(cls(), skip_render_check=True)
     sb3_check_env(cls(), warn=True)
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import gymnasium
 import numpy as np
 import pytest
@@ -267,8 +269,6 @@ def test_vector_env_from_make_vec_with_next_step_autoreset():
 
 
 def test_vector_envs_with_the_same_seed_play_the_same_games():
-    from twocars.sb3 import BatchedVecEnv
-
     actions = np.random.default_rng(0).uniform(-1, 1, (150, 16, 1)).astype(np.float32)
 
     def play(env, first):  # the first observations, then observations and rewards
@@ -280,10 +280,13 @@ def test_vector_envs_with_the_same_seed_play_the_same_games():
         return play(env, env.reset(seed=seed)[0])
 
     def sb3_run(seed):
+        from twocars.sb3 import BatchedVecEnv
+
         env = BatchedVecEnv(16, seed=seed)
         return play(env, env.reset())
 
-    for run in (gym_run, sb3_run):
+    have_sb3 = importlib.util.find_spec("stable_baselines3") is not None  # the API tests run
+    for run in (gym_run, sb3_run) if have_sb3 else (gym_run,):  # on the core packages too
         (obs, rewards), (again, rewards_again) = run(3), run(3)
         assert np.array_equal(obs, again) and np.array_equal(rewards, rewards_again)
         assert not np.array_equal(obs[0], run(4)[0][0])
@@ -306,6 +309,7 @@ def test_vector_env_matches_the_single_view():
 
 
 def test_sb3_vecenv_adapter_trains_ppo():
+    pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO
 
     from twocars.sb3 import BatchedVecEnv
