@@ -1,29 +1,35 @@
-"""Env-steps per second of the 1v1 parallel env, beside MPE2's ``simple_tag_v3`` when installed.
+"""Env-steps per second of the 1v1 parallel env, beside MPE2's ``simple_tag`` when installed.
 
     python -m benchmarks.perf [--steps 100000] [--repeats 5] [--json out.json]
                               [--batch 4096] [--evaluate 1000]
 
 Both envs are stepped with random actions drawn beforehand (so the timing is the env's, not
 the sampler's), resetting whenever a game ends; each figure is the median of ``--repeats``
-runs, measured in the same process, and the ratio compares the medians. MPE2's game is
-``simple_tag_v3`` with one adversary, one good agent and no obstacles, continuous actions.
-``--batch N`` also times N batched arenas, pymunk's share of their step alone (the ceiling
-the physics sets), and VMAS's ``simple_tag`` 1v1 with N envs on one CPU thread when vmas is
-installed; ``--evaluate N`` the evaluation of agents on N starts.
+runs, measured in the same process, and the ratio compares the medians. MPE2's game is its
+highest ``simple_tag_v*`` module (``simple_tag_v4`` in mpe2 1.2, ``simple_tag_v3`` before;
+named in the result's ``mpe2_module``) with one adversary, one good agent and no obstacles,
+continuous actions. ``--batch N`` also times N batched arenas, pymunk's share of their step
+alone (the ceiling the physics sets), and VMAS's ``simple_tag`` 1v1 with N envs on one CPU
+thread when vmas is installed; ``--evaluate N`` the evaluation of agents on N starts.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import pkgutil
+import re
 import statistics
 import time
 from collections.abc import Callable
+from types import ModuleType
 from typing import Any
 
 import numpy as np
 
 import twocars
 from twocars.io import write_json_atomic
+from twocars.malloc import keep_freed_memory
 
 
 def steps_per_second(make_env: Callable[[], Any], steps: int, seed: int = 0) -> float:
@@ -48,13 +54,29 @@ def steps_per_second(make_env: Callable[[], Any], steps: int, seed: int = 0) -> 
     return steps / elapsed
 
 
-def mpe2_factory() -> Callable[[], Any] | None:
-    """MPE2 simple_tag 1v1 without obstacles, or None when mpe2 is not installed."""
+def mpe2_simple_tag() -> ModuleType | None:
+    """MPE2's highest ``simple_tag_v*`` module (v4 in mpe2 1.2, v3 before), or None when
+    mpe2 is not installed (or has none)."""
     try:
-        from mpe2 import simple_tag_v3
+        import mpe2
     except ImportError:
         return None
-    return lambda: simple_tag_v3.parallel_env(
+    versions = []
+    for info in pkgutil.iter_modules(mpe2.__path__):
+        match = re.fullmatch(r"simple_tag_v(\d+)", info.name)
+        if match:
+            versions.append((int(match.group(1)), info.name))
+    if not versions:
+        return None
+    return importlib.import_module(f"mpe2.{max(versions)[1]}")
+
+
+def mpe2_factory() -> Callable[[], Any] | None:
+    """MPE2 simple_tag 1v1 without obstacles, or None when mpe2 is not installed."""
+    module = mpe2_simple_tag()
+    if module is None:
+        return None
+    return lambda: module.parallel_env(
         num_good=1, num_adversaries=1, num_obstacles=0, max_cycles=500, continuous_actions=True
     )
 
@@ -77,6 +99,7 @@ def measure(steps: int, repeats: int) -> dict[str, Any]:
     if mpe2 is not None:
         med = result["median_steps_per_s"]
         result["ratio_vs_mpe2"] = med["twocars"] / med["mpe2_simple_tag"]
+        result["mpe2_module"] = mpe2_simple_tag().__name__  # type: ignore[union-attr]
     return result
 
 
@@ -91,8 +114,6 @@ def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> tuple[float, 
     velocities set and ``space.step``, repeated on the same space afterwards with the cars
     at rest: a lower bound, its cache undisturbed by the rest of the step) in seconds per
     step."""
-    import pymunk.batch as pb
-
     from twocars.batch import BatchGame
     from twocars.starts import sample_poses
 
@@ -113,11 +134,10 @@ def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> tuple[float, 
     start = time.perf_counter()
     play(WARMUP, steps)
     rate = n * steps / (time.perf_counter() - start)
-    game._car_records[:] = 0.0  # the cars stay in their arenas (the work is the same)
+    game.stop_cars()  # the cars stay in their arenas (the work is the same)
     start = time.perf_counter()
     for _ in range(steps):
-        pb.set_space_bodies(game.space, game._fields, game._set)
-        game.space.step(cfg.dt)
+        game.step_physics()
     return rate, (time.perf_counter() - start) / steps
 
 
@@ -182,11 +202,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parser.parse_args(argv)
     if args.steps < 1 or args.repeats < 1:
         parser.error("--steps and --repeats must be >= 1")
+    keep_freed_memory()  # batched arenas' temporaries reuse memory (process-wide: opt-in)
     result = measure(args.steps, args.repeats)
     for name, value in result["median_steps_per_s"].items():
         print(f"{name:>18}: {value:>10,.0f} env-steps/s (median of {args.repeats})")
     if "ratio_vs_mpe2" in result:
-        print(f"{'ratio':>18}: {result['ratio_vs_mpe2']:.1f}x MPE2")
+        print(f"{'ratio':>18}: {result['ratio_vs_mpe2']:.1f}x MPE2 ({result['mpe2_module']})")
     else:
         print("mpe2 not installed (pip install 'twocars[peers]'): no ratio")
     if args.batch:

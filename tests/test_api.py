@@ -64,6 +64,9 @@ def test_reset_seed_reproduces_start_and_none_continues():
     assert not np.array_equal(o1["pursuer_0"], o2["pursuer_0"])
 
 
+@pytest.mark.skipif(
+    not hasattr(pettingzoo, "parallel_registry"), reason="PettingZoo < 1.27 has no registry"
+)
 def test_pettingzoo_registry():
     env = pettingzoo.make("parallel", "twocars/PursuitEvasion-v0")
     assert isinstance(env, twocars.PursuitEvasionEnv) and env.max_cycles is not None
@@ -88,9 +91,10 @@ def test_max_cycles_is_read_at_step_time():
 
 @pytest.mark.parametrize("cls", [PursuerEnv, EvaderEnv])
 def test_gymnasium_and_sb3_checkers(cls):
+    gym_check_env(cls(), skip_render_check=True)
+    pytest.importorskip("stable_baselines3")  # the API tests also run on the core packages
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    gym_check_env(cls(), skip_render_check=True)
     sb3_check_env(cls(), warn=True)
 
 

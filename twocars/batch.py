@@ -56,15 +56,13 @@ from twocars import rules
 from twocars.arena import EVADER, PURSUER, _sensor
 from twocars.config import GameConfig
 from twocars.observation import ARRAY, index, rate_bound, relative
-from twocars.outcomes import TIME_OUT
-from twocars.policies import steer_many  # noqa: F401  (its former home; import it from policies)
+from twocars.outcomes import CAPTURED, TIME_OUT
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
 from twocars.series import half_turn, series
 from twocars.starts import Start, sample_poses, start_poses, validate_start, wrap_headings
 
 _VEL = pb.BodyFields.VELOCITY  # record: vx, vy
 _VEL_SPIN = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY  # record: vx, vy, w
-_POSE = pb.BodyFields.POSITION | pb.BodyFields.ANGLE  # record: angle, x, y
 _PAIRS = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
 
 
@@ -186,6 +184,9 @@ class BatchGame:
         self.opponent[:, :n_p] = n_p  # 1v1: fixed for good; N-player: _assign
         self._captures = np.zeros(n, dtype=np.int64)
         self._reached = np.zeros(n, dtype=np.int64)
+        self.capture_point = np.full((n, 2), np.nan)
+        """Where the last evader captured in each arena was (x, y in the arena's frame; NaN
+        before a capture): the interception point the single env reports."""
         self._cos, self._sin = np.ones((n, c)), np.zeros((n, c))
         self._rate_max = rate_bound(config)
         self._c, self._far = closing_speed(config), reinforcement_far(config)
@@ -212,12 +213,17 @@ class BatchGame:
         (the arena's plus ``offset``) and the body's angle (with ``pymunk_angles``; else the
         heading, which pymunk does not hold). A restarted arena's bodies reach its start (and
         its first move) at the next step."""
-        buf = pb.Buffer()
-        pb.get_space_bodies(self.space, _POSE, buf)
-        data = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, 3)
-        data = data[: self.n * self.n_cars].reshape(self.n, self.n_cars, 3)
-        angle = data[..., 0] if self._angles else self.heading
-        return np.stack([data[..., 1], data[..., 2], angle], axis=-1)
+
+        def read(fields: pb.BodyFields, width: int) -> np.ndarray:
+            # one field at a time: pymunk 7.3 and 7.4 pack position and angle in other orders
+            buf = pb.Buffer()
+            pb.get_space_bodies(self.space, fields, buf)
+            data = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, width)
+            return data[: self.n * self.n_cars].reshape(self.n, self.n_cars, width)
+
+        xy = read(pb.BodyFields.POSITION, 2)
+        angle = read(pb.BodyFields.ANGLE, 1)[..., 0] if self._angles else self.heading
+        return np.stack([xy[..., 0], xy[..., 1], angle], axis=-1)
 
     def reset(
         self,
@@ -301,6 +307,7 @@ class BatchGame:
         self.steps[which] = 0
         self._captures[which] = 0
         self._reached[which] = 0
+        self.capture_point[which] = np.nan
         if self.n_cars > 2:
             self._assign()  # the other arenas keep their opponents
         if self._before is not None:  # the restarted arenas' distances only
@@ -339,6 +346,16 @@ class BatchGame:
         """Every car's observation, shape (n, cars, SIZE), float32 (``twocars.observation``);
         with ``which`` (arena indices) only those arenas', (len(which), cars, SIZE)."""
         return _pack(self._kernel(slice(None) if which is None else np.asarray(which)))
+
+    # ---- pymunk's part alone (benchmarks.perf: the ceiling the physics sets) -------------
+    def stop_cars(self) -> None:
+        """Give every car zero velocity in pymunk's records (the game's state is left)."""
+        self._car_records[:] = 0.0
+
+    def step_physics(self) -> None:
+        """pymunk's part of a step alone: the records written and one ``space.step``."""
+        pb.set_space_bodies(self.space, self._fields, self._set)
+        self.space.step(self.config.dt)
 
     # ---- one joint step of every arena --------------------------------------------------
     def step(self, steering: np.ndarray, max_cycles: int | None = None):
@@ -492,6 +509,12 @@ class BatchGame:
             self.config, playing, self._contacts(), on_target, outside, rewards, outcome,
             self._captures, self._reached,
         )  # fmt: skip
+        caught = cars[outcome.reshape(-1)[cars] == CAPTURED]  # ascending, as the single env's
+        if len(caught):  # the interception points (the last evader's, of several at once)
+            flat_x, flat_y = self.x.reshape(-1), self.y.reshape(-1)
+            self.capture_point[caught // self.n_cars] = np.stack(
+                [flat_x[caught], flat_y[caught]], axis=1
+            )
         self.alive.reshape(-1)[cars] = False  # out of the game, like Arena.remove
         self.turn.reshape(-1)[cars] = 0.0
         return cars
