@@ -1,21 +1,30 @@
-"""The one agent interface that every agent of the benchmark has, and its file format.
+"""The one agent interface of the benchmark: what every agent does and declares.
 
 An agent drives one car from that car's observation (``twocars.observation``):
 
-- ``act(obs, explore=False) -> float``: the steering delta in [-1, 1];
-- ``learn(obs, action, reward, next_obs, terminated, truncated)``: one online update inside
-  the game loop (agents that do not learn online leave it a no-op);
-- ``begin_game()``: called at every reset (clears per-game state);
-- ``train(budget, seed)``: its own training loop, for agents that have one (PPO);
+- ``act(obs, explore=False) -> float``: the steering delta in [-1, 1]; an agent is also a
+  policy, ``agent(obs)`` being its greedy ``act``;
+- ``batch(obs) -> ndarray``: the greedy steering for each row of a (k, SIZE) array;
+- ``begin_game()`` at every reset, ``end_game()`` after every training game;
+- ``learn(obs, action, reward, next_obs, terminated, truncated)``: one online update;
+- ``train(games, opponents, starts=(), seed=0, progress=False) -> TrainingReport``: its
+  own training loop, for agents that have one;
+- ``seed(seed)``, ``set_budget(games)``, ``unsupported(config, role)``;
 - ``save(path)`` / ``Agent.load(path)``: atomic, and loading checks what it reads.
 
-The project's own agents (PPO too) save an ``.npz`` of plain arrays plus a JSON header, read
-without pickle: loading never executes code from the file. The header names the agent, its
-role, the observation layout it was trained on, its hyper-parameters and the game's config;
-it may name only a registered agent or an installed ``twocars.agents`` entry point (a
-plug-in's module runs its own code when imported: that is by design), anything else needs
-the class passed explicitly. Every member's declared name, dtype, shape and size is checked
-against what the agent expects before its data is read.
+What an agent can do is declared, as class attributes checked when the class is defined
+(``check_declarations``), never probed for: ``training`` (``"none"``, ``"online"``: ``learn``
+inside the game loop, or ``"own"``: ``train``), ``batched`` (``batch`` is an array version of
+``act``), ``needs_opponent`` (``"any"`` or ``"scripted"``) and ``benchmark_roles`` (the sides
+the benchmark's suites play it on). ``agents.registry.register`` makes a class available by
+name, the only way an agent is registered.
+
+Saved agents are an ``.npz`` of plain arrays plus a JSON header (``agents.files``), read
+without pickle: loading never executes code from the file. The header may name only a
+registered agent or an installed ``twocars.agents`` entry point (a plug-in's module runs its
+own code when imported: that is by design), anything else needs the class passed
+explicitly. Every member's declared name, dtype, shape and size is checked against what the
+agent expects before its data is read.
 """
 
 from __future__ import annotations
@@ -23,44 +32,88 @@ from __future__ import annotations
 import dataclasses
 import io
 import json
-import math
 import os
 import types
 import typing
-import zipfile
-from collections.abc import Mapping
-from typing import Any, ClassVar
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from agents.files import (
+    FORMAT,
+    FORMAT_VERSION,
+    MAX_FILE_BYTES,
+    MAX_HEADER_BYTES,
+    MAX_MEMBERS,
+    ROLES,
+    AgentFile,
+    AgentFileError,
+    ArraySpec,
+    array_kinds,
+    read_agent_file,
+)
 from twocars.config import GameConfig
 from twocars.io import write_bytes_atomic
 from twocars.observation import NAMES
 
-FORMAT = "twocars-agent"
-FORMAT_VERSION = 1
-ROLES = ("pursuer", "evader")
-MAX_FILE_BYTES = 256 * 2**20
-"""Cap on the arrays' total declared size in an agent file."""
-MAX_HEADER_BYTES = 2**20
-"""Cap on the JSON header's declared size."""
-MAX_MEMBERS = 4096
-"""Cap on the number of arrays in an agent file."""
-ArraySpec = tuple[tuple[int, ...], str]
-"""An expected array: its shape and the dtype kinds accepted (``"f"``, ``"iu"``...)."""
-_JSON_NAMES = {str: "a string", dict: "an object"}
+if TYPE_CHECKING:
+    from agents.training import TrainingReport
+    from twocars.policies import Policy
+    from twocars.starts import Start
 
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "MAX_FILE_BYTES",
+    "MAX_HEADER_BYTES",
+    "MAX_MEMBERS",
+    "OPPONENT_NEEDS",
+    "ROLES",
+    "TRAINING",
+    "Agent",
+    "AgentFile",
+    "AgentFileError",
+    "ArraySpec",
+    "PolicyAgent",
+    "array_kinds",
+    "check_counter",
+    "check_declarations",
+    "check_types",
+    "class_spec",
+    "read_agent_file",
+]
 
-class AgentFileError(ValueError):
-    """A saved agent that cannot be loaded: corrupt, another agent's, another layout."""
+TRAINING = ("none", "online", "own")
+"""How an agent trains (``Agent.training``)."""
+OPPONENT_NEEDS = ("any", "scripted")
+"""What an agent needs of the other side (``Agent.needs_opponent``)."""
 
 
 class Agent:
-    """Base class: subclasses set ``name`` and implement ``act`` (and ``learn``)."""
+    """Base class: subclasses set ``name``, implement ``act`` and declare their capabilities
+    (the class attributes below; ``learn`` for online training, ``train`` for their own
+    loop, ``batch`` when ``batched``)."""
 
     name: ClassVar[str] = "agent"
-    learns: ClassVar[bool] = False
-    """Whether ``learn`` does anything (the benchmark trains only agents that learn)."""
+    training: ClassVar[str] = "none"
+    """How it trains: ``"none"`` (a fixed law), ``"online"`` (``learn`` on every transition
+    inside the game loop, ``agents.training.train_online``, ``end_game`` after each game) or
+    ``"own"`` (its own loop, ``train``)."""
+    batched: ClassVar[bool] = False
+    """Whether ``batch`` is an array version of the greedy ``act``: the same steering for
+    every row, keeping no state between calls, so that its games can be played on batched
+    arenas all at once (``benchmarks.evaluate.play``). Otherwise ``batch`` acts row by row."""
+    needs_opponent: ClassVar[str] = "any"
+    """What it needs of the other side: ``"any"``, or ``"scripted"``, a fixed law (it plans
+    against the opponent's predicted path; a learning opponent is not what it predicts)."""
+    benchmark_roles: ClassVar[tuple[str, ...]] = ()
+    """The sides the benchmark's suites play it on: a scenario benchmarking one of them runs
+    every registered agent declaring it. ``()``: benchmarked only when named (``--agents``)."""
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        check_declarations(cls)
 
     def __init__(self, config: GameConfig, role: str = "pursuer") -> None:
         if role not in ROLES:
@@ -68,17 +121,24 @@ class Agent:
         self.config = config
         self.role = role
 
-    # ---- acting and learning --------------------------------------------------------------
+    # ---- acting -----------------------------------------------------------------------------
     def act(self, obs: np.ndarray, explore: bool = False) -> float:
+        """The steering delta in [-1, 1] for ``obs``; ``explore``: with exploration noise."""
         raise NotImplementedError
 
     def __call__(self, obs: np.ndarray) -> float:
         """Greedy action: an agent is a policy (``twocars.policies.Policy``)."""
         return self.act(obs, explore=False)
 
+    def batch(self, obs: np.ndarray) -> np.ndarray:
+        """The greedy steering for each row of ``obs`` (k, SIZE). A ``batched`` agent computes
+        it on arrays; by default it is ``act(row)`` for each row, in order."""
+        return np.array([self.act(row) for row in obs], dtype=np.float64)
+
     def begin_game(self) -> None:
         """Called at the start of every game."""
 
+    # ---- training ---------------------------------------------------------------------------
     def learn(
         self,
         obs: np.ndarray,
@@ -88,7 +148,27 @@ class Agent:
         terminated: bool,
         truncated: bool,
     ) -> None:
-        """One online update from a transition."""
+        """One online update from a transition (``training = "online"``)."""
+
+    def end_game(self) -> None:
+        """Called after every training game of the online loop (e.g. a schedule's clock)."""
+
+    def train(
+        self,
+        games: int,
+        opponents: Mapping[str, Policy],
+        starts: Sequence[Start] = (),
+        seed: int = 0,
+        progress: bool = False,
+    ) -> TrainingReport:
+        """Train in the agent's own loop (``training = "own"``) for ``games`` games, driving
+        every car of its role against ``opponents`` (car -> policy: a scripted law or another
+        agent, which acts greedily), from ``starts`` in order, then from a sampler seeded with
+        ``seed`` (or by the agent's own seed); a progress bar if ``progress``. Returns what it
+        cost and how its games ended (``agents.training.TrainingReport``)."""
+        raise NotImplementedError(
+            f"{self.name} has no training loop of its own (training={self.training!r})"
+        )
 
     def seed(self, seed: int | None) -> None:
         """Seed the agent's own random generator (exploration)."""
@@ -197,186 +277,51 @@ def _header_class(name: str, path: str | os.PathLike[str]) -> type[Agent]:
         ) from err
 
 
-def array_kinds(dtype: np.dtype) -> str:
-    """The dtype kinds a saved array may have in place of one of ``dtype``."""
-    return {"f": "f", "i": "iu", "u": "iu", "b": "b"}.get(dtype.kind, dtype.kind)
-
-
-def read_agent_file(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """The header and arrays of an agent file, checked (every array numeric, its declared
-    size within the file cap; ``Agent.load`` also checks them against the agent)."""
-    with AgentFile(path) as file:
-        return file.header, file.arrays(None)
-
-
-class AgentFile:
-    """An agent file open for reading: the zip's members and the header are checked on
-    opening; ``arrays(specs)`` checks each member's declared name, dtype, shape and size
-    against ``specs`` before reading its data (nothing is unpickled)."""
-
-    def __init__(self, path: str | os.PathLike[str]) -> None:
-        self.path = path
-        try:
-            self._zip = zipfile.ZipFile(path)
-        except FileNotFoundError:
-            raise
-        except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
-            raise AgentFileError(f"{path} is not a readable agent file: {err}") from err
-        try:
-            self.members = self._check_members()
-            self.header = self._read_header()
-        except BaseException:
-            self._zip.close()
-            raise
-
-    def __enter__(self) -> AgentFile:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._zip.close()
-
-    def _check_members(self) -> dict[str, zipfile.ZipInfo]:
-        infos = self._zip.infolist()
-        names = {info.filename for info in infos}
-        if "data" in names and ("policy.pth" in names or "_stable_baselines3_version" in names):
-            raise AgentFileError(
-                f"{self.path} is a Stable-Baselines3 zip, whose 'data' entry is cloudpickle "
-                "(loading it can run any code): it is not loaded. To convert a file you "
-                "trust: PPOAgent.from_sb3_zip(path, trust=True).save(new_path)"
-            )
-        if len(infos) > MAX_MEMBERS:
-            raise AgentFileError(f"{self.path} has {len(infos)} members (at most {MAX_MEMBERS})")
-        total = sum(info.file_size for info in infos)
-        if total > MAX_FILE_BYTES:
-            raise AgentFileError(
-                f"{self.path} declares {total} bytes of arrays (at most {MAX_FILE_BYTES})"
-            )
-        members: dict[str, zipfile.ZipInfo] = {}
-        for info in infos:
-            if not info.filename.endswith(".npy") or info.filename[:-4] in members:
-                raise AgentFileError(f"{self.path} has an unexpected member {info.filename!r}")
-            members[info.filename[:-4]] = info
-        return members
-
-    def _read_header(self) -> dict[str, Any]:
-        path = self.path
-        if "__header__" not in self.members:
-            raise AgentFileError(f"{path} has no twocars agent header")
-        raw = self._read("__header__", ((), "U"), MAX_HEADER_BYTES)
-        try:
-            header = json.loads(str(raw))
-        except json.JSONDecodeError as err:
-            raise AgentFileError(f"{path} has a corrupt header: {err}") from err
-        if not isinstance(header, dict) or header.get("format") != FORMAT:
-            raise AgentFileError(f"{path} is not a twocars agent file")
-        if header.get("version") != FORMAT_VERSION:
-            raise AgentFileError(f"{path} has format version {header.get('version')}, expected 1")
-        if header.get("observation") != list(NAMES):
-            raise AgentFileError(
-                f"{path} was saved for the observation layout {header.get('observation')}, "
-                f"not this version's {list(NAMES)}"
-            )
-        for key, kind in (("agent", str), ("role", str), ("config", dict)):
-            if key not in header:
-                raise AgentFileError(f"{path}: the header has no {key!r}")
-            if not isinstance(header[key], kind):
-                raise AgentFileError(
-                    f"{path}: the header's {key!r} must be {_JSON_NAMES[kind]}, "
-                    f"got {type(header[key]).__name__} {header[key]!r}"
-                )
-        if "hyperparameters" not in header:
-            raise AgentFileError(f"{path}: the header has no 'hyperparameters'")
-        if not isinstance(header["hyperparameters"], dict):
-            raise AgentFileError(
-                f"{path}: the header's 'hyperparameters' must be an object, "
-                f"got {type(header['hyperparameters']).__name__}"
-            )
-        if header["role"] not in ROLES:
-            raise AgentFileError(f"{path}: unknown role {header['role']!r}; valid: {ROLES}")
-        if not header["agent"]:
-            raise AgentFileError(f"{path}: the header's 'agent' is empty")
-        return header
-
-    def arrays(self, specs: Mapping[str, ArraySpec] | None) -> dict[str, np.ndarray]:
-        """The arrays, each checked against ``specs`` (name: (shape, dtype kinds)) before
-        it is read: a missing or unexpected name, another dtype or shape raises
-        ``AgentFileError``. ``specs=None``: any numeric arrays (within the size cap)."""
-        names = sorted(set(self.members) - {"__header__"})
-        if specs is not None:
-            missing = sorted(set(specs) - set(names))
-            if missing:
-                raise AgentFileError(
-                    f"{self.path} holds a {self.header['agent']!r} agent without its arrays "
-                    f"{missing}"
-                )
-            unexpected = sorted(set(names) - set(specs))
-            if unexpected:
-                raise AgentFileError(
-                    f"{self.path} has arrays a {self.header['agent']!r} agent does not have: "
-                    f"{unexpected}"
-                )
-        return {
-            name: self._read(name, None if specs is None else specs[name], MAX_FILE_BYTES)
-            for name in names
-        }
-
-    def _read(self, name: str, spec: ArraySpec | None, cap: int) -> np.ndarray:
-        """One member: its .npy header checked against ``spec``, then its data."""
-        path, info = self.path, self.members[name]
-        if info.file_size > cap:
-            raise AgentFileError(f"{path}: {name} declares {info.file_size} bytes (cap {cap})")
-        try:
-            with self._zip.open(info) as f:
-                version = np.lib.format.read_magic(f)
-                if version == (1, 0):
-                    shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
-                elif version == (2, 0):
-                    shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
-                else:
-                    raise ValueError(f"unsupported .npy version {version}")
-                kinds = "biuf" if spec is None else spec[1]
-                if dtype.hasobject or dtype.kind not in kinds or dtype.fields is not None:
-                    raise AgentFileError(
-                        f"{path}: {name} must be an array of kind {kinds!r}, got dtype {dtype}"
-                    )
-                if spec is not None and tuple(shape) != tuple(spec[0]):
-                    raise AgentFileError(
-                        f"{path}: {name} must have shape {tuple(spec[0])}, got {tuple(shape)}"
-                    )
-                count = math.prod(shape)
-                nbytes, stored = count * dtype.itemsize, info.file_size - f.tell()
-                if nbytes != stored:
-                    raise AgentFileError(
-                        f"{path}: {name} declares shape {tuple(shape)} of {dtype} ({nbytes} "
-                        f"bytes) with {stored} bytes of data"
-                    )
-                data = f.read(nbytes)
-        except AgentFileError:
-            raise
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
-            raise AgentFileError(f"{path}: {name} is not a readable array: {err}") from err
-        if len(data) != nbytes:
-            raise AgentFileError(f"{path}: {name} is truncated")
-        array = np.frombuffer(data, dtype=dtype, count=count)
-        if fortran:
-            return array.reshape(shape[::-1]).transpose().copy()
-        return array.reshape(shape).copy()
+def check_declarations(cls: type[Agent]) -> None:
+    """``TypeError`` naming the first capability ``cls`` declares wrongly: an unknown value,
+    or a capability without its method (``"online"`` needs ``learn``, ``"own"`` ``train``,
+    ``batched`` ``batch``)."""
+    where = f"{cls.__module__}.{cls.__qualname__}"
+    if not isinstance(cls.name, str) or not cls.name:
+        raise TypeError(f"{where}.name must be a non-empty string, got {cls.name!r}")
+    if cls.training not in TRAINING:
+        raise TypeError(f"{where}.training must be one of {TRAINING}, got {cls.training!r}")
+    if cls.needs_opponent not in OPPONENT_NEEDS:
+        raise TypeError(
+            f"{where}.needs_opponent must be one of {OPPONENT_NEEDS}, got {cls.needs_opponent!r}"
+        )
+    if not isinstance(cls.batched, bool):
+        raise TypeError(f"{where}.batched must be a bool, got {cls.batched!r}")
+    roles = cls.benchmark_roles
+    if not isinstance(roles, tuple) or not set(roles) <= set(ROLES):
+        raise TypeError(f"{where}.benchmark_roles must be a tuple of {ROLES}, got {roles!r}")
+    for declared, method in (
+        (cls.training == "online", "learn"),
+        (cls.training == "own", "train"),
+        (cls.batched, "batch"),
+    ):
+        if declared and getattr(cls, method) is getattr(Agent, method):
+            raise TypeError(f"{where} declares {method!r} but does not implement it")
 
 
 class PolicyAgent(Agent):
-    """An agent that applies a fixed steering law (``twocars.policies``-style callable)."""
+    """An agent that applies a fixed steering law (a ``twocars.policies``-style callable;
+    a ``batched`` one's law has the array version ``batch``)."""
 
     def __init__(self, config: GameConfig, role: str = "pursuer") -> None:
         super().__init__(config, role)
         self.policy = self.make_policy(config)
-        if hasattr(self.policy, "batch"):  # the law's array version (batched arenas use it)
-            self.batch = self.policy.batch
 
     def make_policy(self, config: GameConfig) -> Any:
         raise NotImplementedError
 
     def act(self, obs: np.ndarray, explore: bool = False) -> float:
         return self.policy(obs)
+
+    def batch(self, obs: np.ndarray) -> np.ndarray:
+        if self.batched:
+            return self.policy.batch(obs)  # the law's array version
+        return super().batch(obs)
 
 
 def check_types(params: Any) -> None:

@@ -128,7 +128,9 @@ class FACL(Agent):
     """The paper's fuzzy actor-critic learner (pursuer by default; also an evader)."""
 
     name = "facl"
-    learns = True
+    training = "online"
+    batched = True
+    benchmark_roles = ("pursuer", "evader")  # it learns either side
     defaults: ClassVar[dict[str, Any]] = {}
     evader_defaults: ClassVar[dict[str, Any]] = {
         "inputs": ("target_angle", "eps"),

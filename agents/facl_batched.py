@@ -46,7 +46,7 @@ class BatchedFACL(ImprovedFACL):
     """``facl_improved`` trained on ``arenas`` games at once (see the module docstring)."""
 
     name = "facl_batched"
-    own_training = True
+    training = "own"  # its batched loop (``train``); it still has the online ``learn``
 
     def __init__(
         self,
@@ -75,8 +75,8 @@ class BatchedFACL(ImprovedFACL):
         games: int,
         opponents: Mapping[str, Policy],
         starts: Sequence[Start] = (),
-        progress: bool = False,
         seed: int = 0,
+        progress: bool = False,
     ) -> TrainingReport:
         """Play ``games`` games from ``starts`` (then from the sampler seeded with ``seed``),
         ``arenas`` at a time, driving every car of the agent's role, learning every step."""

@@ -1,13 +1,19 @@
-"""Agents by name: the project's own, ``"module:Class"`` specs, and the ``twocars.agents``
-entry-point group of installed packages.
+"""Agents by name: the ``@register`` decorator (the one way an agent is registered),
+``"module:Class"`` specs, and the ``twocars.agents`` entry-point group of installed packages.
 
     from agents.registry import make_agent, register
     agent = make_agent("facl", config, role="pursuer")
 
-    @register("mine")
-    class Mine(Agent): ...
+    @register("mine")            # or bare @register: the class's own ``name``
+    class Mine(Agent):
+        name = "mine"
+        benchmark_roles = ("pursuer",)   # the benchmark's suites then run it
+        ...
 
-A third-party package plugs in with, in its ``pyproject.toml``::
+The project's own agents are the registered classes of the modules of ``PACKAGES``
+(``agents`` and ``baselines``), imported the first time a name is looked up or listed: a new
+agent is one module there with a ``@register``-ed class. A third-party package plugs in
+with, in its ``pyproject.toml``::
 
     [project.entry-points."twocars.agents"]
     mine = "mypackage.agents:Mine"
@@ -20,39 +26,83 @@ An agent file's header is only looked up among registered names and entry points
 from __future__ import annotations
 
 import importlib
+import pkgutil
 from collections.abc import Callable
 from importlib.metadata import entry_points
-from typing import Any
+from typing import Any, overload
 
 from agents.base import Agent
 from twocars.config import GameConfig
 
 ENTRY_POINT_GROUP = "twocars.agents"
-_REGISTRY: dict[str, type[Agent] | str] = {
-    "facl": "agents.facl:FACL",
-    "facl_improved": "agents.facl:ImprovedFACL",
-    "facl_batched": "agents.facl_batched:BatchedFACL",
-    "pure_pursuit": "baselines.classical:PurePursuit",
-    "pn": "baselines.classical:ProportionalNavigation",
-    "optimal": "baselines.optimal:OptimalPursuer",
-    "seek_target": "baselines.classical:SeekTarget",
-    "swerve": "baselines.classical:SwervingEvader",
-    "qlearning": "baselines.qlearning:QLearning",
-    "ppo": "baselines.ppo:PPOAgent",
-}
+PACKAGES = ("agents", "baselines")
+"""The packages whose modules hold the project's own agents."""
+_REGISTRY: dict[str, type[Agent]] = {}
+_MODULES: list[str] = []
+_BROKEN: dict[str, str] = {}
+"""Modules of ``PACKAGES`` that failed to import (a missing optional dependency): the error."""
 
 
-def register(name: str) -> Callable[[type[Agent]], type[Agent]]:
-    """Class decorator: make an agent class available by ``name``."""
+@overload
+def register(name: type[Agent]) -> type[Agent]: ...
+@overload
+def register(name: str | None = None) -> Callable[[type[Agent]], type[Agent]]: ...
+def register(name: str | type[Agent] | None = None) -> Any:
+    """Class decorator: make an agent class available by ``name`` (default: its ``name``).
+    ``@register`` and ``@register("mine")`` both work; the name must be the class's own
+    (what its files' headers say), and a name is registered to one class only."""
+    if isinstance(name, type):
+        return register()(name)
 
     def decorate(cls: type[Agent]) -> type[Agent]:
-        existing = _REGISTRY.get(name)
-        if existing is not None and existing is not cls and not isinstance(existing, str):
-            raise ValueError(f"agent name {name!r} is already registered to {existing}")
-        _REGISTRY[name] = cls
+        if not (isinstance(cls, type) and issubclass(cls, Agent)):
+            raise TypeError(f"@register takes a subclass of agents.base.Agent, got {cls!r}")
+        key = cls.name if name is None else name
+        if key == Agent.name:
+            raise ValueError(f"{cls.__qualname__} has no name: set its name or @register(name)")
+        if cls.name == Agent.name:  # no name of its own: the registered one
+            cls.name = key  # type: ignore[misc]
+        if cls.name != key:
+            raise ValueError(
+                f"@register({key!r}) on {cls.__qualname__}, whose name is {cls.name!r}"
+            )
+        existing = _REGISTRY.get(key)
+        if existing is not None and existing is not cls:
+            raise ValueError(f"agent name {key!r} is already registered to {existing}")
+        _REGISTRY[key] = cls
+        cls._registered_as = key  # type: ignore[attr-defined]  # what _discover finds again
         return cls
 
     return decorate
+
+
+def _modules() -> list[str]:
+    """The modules of ``PACKAGES`` (listed once)."""
+    if not _MODULES:
+        for package_name in PACKAGES:
+            package = importlib.import_module(package_name)
+            for info in pkgutil.iter_modules(package.__path__, f"{package_name}."):
+                if not info.name.rpartition(".")[2].startswith("_"):
+                    _MODULES.append(info.name)
+    return _MODULES
+
+
+def _discover() -> None:
+    """Import every module of ``PACKAGES`` (their ``@register`` fills the registry) and make
+    sure each class they registered is there; a module that fails to import (a missing
+    optional dependency) is noted in ``_BROKEN`` and named in unknown-agent errors."""
+    for module_name in _modules():
+        if module_name in _BROKEN:
+            continue
+        try:
+            module = importlib.import_module(module_name)
+        except ImportError as err:
+            _BROKEN[module_name] = f"{type(err).__name__}: {err}"
+            continue
+        for obj in vars(module).values():
+            key = vars(obj).get("_registered_as") if isinstance(obj, type) else None
+            if key is not None:
+                _REGISTRY.setdefault(key, obj)
 
 
 def _load_spec(spec: str) -> type[Agent]:
@@ -75,7 +125,8 @@ def _entry_points() -> dict[str, str]:
 
 
 def available() -> list[str]:
-    """Every agent name: the project's, registered ones and installed entry points."""
+    """Every agent name: the registered ones (the project's included) and entry points."""
+    _discover()
     return sorted(set(_REGISTRY) | set(_entry_points()))
 
 
@@ -83,22 +134,29 @@ def agent_class(name: str, specs: bool = True) -> type[Agent]:
     """The class for a registered name, an entry point or (when ``specs``) a
     ``"module:Class"`` spec. ``specs=False`` (agent files' headers) imports only what is
     registered or installed as an entry point."""
+    if name not in _REGISTRY:
+        _discover()
     if name in _REGISTRY:
-        found = _REGISTRY[name]
-        if isinstance(found, str):
-            found = _load_spec(found)
-            _REGISTRY[name] = found
-        return found
+        return _REGISTRY[name]
     plugins = _entry_points()
     if name in plugins:
         cls = _load_spec(plugins[name])
-        _REGISTRY[name] = cls
+        _REGISTRY.setdefault(name, cls)
         return cls
     if ":" in name and specs:
         return _load_spec(name)
+    broken = f" (not imported: {_BROKEN})" if _BROKEN else ""
     if not specs:
-        raise ValueError(f"unknown agent {name!r}; registered agents: {available()}")
-    raise ValueError(f"unknown agent {name!r}; valid agents: {available()} or 'module:Class'")
+        raise ValueError(f"unknown agent {name!r}; registered agents: {available()}{broken}")
+    raise ValueError(
+        f"unknown agent {name!r}; valid agents: {available()} or 'module:Class'{broken}"
+    )
+
+
+def benchmarked(role: str) -> list[str]:
+    """The agents the benchmark's suites play on ``role``: every registered agent (entry
+    points included) whose class declares ``role`` in ``benchmark_roles``, by name."""
+    return [n for n in available() if role in agent_class(n).benchmark_roles]
 
 
 def make_agent(name: str, config: GameConfig, role: str = "pursuer", **kwargs: Any) -> Agent:

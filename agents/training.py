@@ -1,4 +1,6 @@
-"""The online training loop: one learning agent inside the game, the other cars scripted.
+"""The online training loop (agents with ``training = "online"``): one learning agent inside
+the game loop (``agents.loop.play_game``), learning from every transition, the other cars
+scripted (or learning at the same time).
 
 The agent drives every car of ``learners`` (shared parameters: each car's transitions update
 the same agent); the others follow ``opponents``. Each game starts from ``starts`` or, when
@@ -18,11 +20,11 @@ from tqdm.auto import tqdm
 
 import twocars
 from agents.base import Agent
+from agents.loop import Step, play_game
 from twocars.config import GameConfig
 from twocars.outcomes import OUTCOMES
+from twocars.policies import Policy
 from twocars.starts import Start, StartFilter, sample_start
-
-Policy = Callable[[np.ndarray], float]
 
 
 @dataclass
@@ -89,37 +91,32 @@ def train_online(
     if len(starts) < games:
         raise ValueError(f"{games} games need {games} starts, got {len(starts)}")
     distinct = list({id(a): a for a in drivers.values()}.values())
+    policies = {**opponents, **drivers}
+
+    def learn(step: Step) -> None:
+        for name, a in step.actions.items():
+            if name not in drivers:
+                continue
+            terminated, truncated = step.terminated[name], step.truncated[name]
+            drivers[name].learn(
+                step.obs[name], a, step.rewards[name], step.next_obs[name], terminated, truncated
+            )
+            if name in learners and (terminated or truncated):
+                outcome = OUTCOMES[step.infos[name]["outcome"]]
+                report.outcomes[outcome] = report.outcomes.get(outcome, 0) + 1
+
     elapsed = 0.0
     for game in tqdm(
         range(games), desc=f"training {agent.name}", disable=not progress, leave=False
     ):
         t0 = time.perf_counter()
-        obs, _ = env.reset(options={"initial_state": starts[game]})
-        for a in distinct:
-            a.begin_game()
-        while any(a in env.agents for a in learners):
-            actions, chosen = {}, {}
-            for name in env.agents:
-                if name in drivers:
-                    chosen[name] = drivers[name].act(obs[name], explore=True)
-                    actions[name] = np.array([chosen[name]], np.float32)
-                else:
-                    actions[name] = np.array([opponents[name](obs[name])], np.float32)
-            next_obs, rewards, terms, truncs, infos = env.step(actions)
-            for name, a in chosen.items():
-                drivers[name].learn(
-                    obs[name], a, rewards[name], next_obs[name], terms[name], truncs[name]
-                )
-                if name in learners and (terms[name] or truncs[name]):
-                    outcome = OUTCOMES[infos[name]["outcome"]]
-                    report.outcomes[outcome] = report.outcomes.get(outcome, 0) + 1
-            obs = next_obs
-            report.env_steps += 1
+        played = play_game(
+            env, policies, starts[game], explore=drivers, until=learners, on_step=learn
+        )
+        report.env_steps += played["steps"]
         report.games += 1
         for a in distinct:
-            end_game = getattr(a, "end_game", None)
-            if end_game is not None:
-                end_game()
+            a.end_game()
         elapsed += time.perf_counter() - t0
         if evaluate is not None and evaluate_every and (game + 1) % evaluate_every == 0:
             report.curve.append({"games": game + 1, **evaluate(agent)})

@@ -1,5 +1,6 @@
 """Classical guidance laws as agents: pure pursuit, proportional navigation with a pursuit
-term, and the scripted evaders (the paper's target-seeking law, a swerving evader)."""
+term, and the scripted evaders (the paper's target-seeking law, the classic game's fleeing
+one, a swerving evader)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from agents.base import PolicyAgent
 from agents.registry import register
 from twocars.config import GameConfig
 from twocars.observation import index
-from twocars.policies import pure_pursuit, seek_target, turn_toward
+from twocars.policies import flee, pure_pursuit, seek_target, turn_toward
 
 _EPS, _XR, _YR, _PSI, _D, _X, _Y, _H = (
     int(i) for i in index("eps", "x_rel", "y_rel", "psi", "distance", "x", "y", "heading")
@@ -24,6 +25,8 @@ class PurePursuit(PolicyAgent):
     """Turns toward the evader's line of sight at the maximum rate, without overshoot."""
 
     name = "pure_pursuit"
+    batched = True
+    benchmark_roles = ("pursuer",)
 
     def make_policy(self, config: GameConfig) -> Any:
         return pure_pursuit(config)
@@ -36,6 +39,8 @@ class ProportionalNavigation(PolicyAgent):
     relative position and the known speeds; eps: the heading error), clipped to the car."""
 
     name = "pn"
+    batched = True
+    benchmark_roles = ("pursuer",)
 
     def __init__(
         self, config: GameConfig, role: str = "pursuer", gain: float = 3.0, pursuit: float = 0.3
@@ -82,12 +87,27 @@ class SeekTarget(PolicyAgent):
     """The paper's evader: heads for the target, disregarding the pursuer."""
 
     name = "seek_target"
+    batched = True
 
     def __init__(self, config: GameConfig, role: str = "evader") -> None:
         super().__init__(config, role)
 
     def make_policy(self, config: GameConfig) -> Any:
         return seek_target(config)
+
+
+@register("flee")
+class Flee(PolicyAgent):
+    """The classic game's evader: turns to head straight away from its nearest pursuer."""
+
+    name = "flee"
+    batched = True
+
+    def __init__(self, config: GameConfig, role: str = "evader") -> None:
+        super().__init__(config, role)
+
+    def make_policy(self, config: GameConfig) -> Any:
+        return flee(config)
 
 
 @register("swerve")

@@ -189,7 +189,8 @@ class OptimalPursuer(Agent):
     still the optimal plan (Bellman), so it is kept rather than searched again."""
 
     name = "optimal"
-    needs_scripted_opponent = True  # it predicts the paper's evader; others cost a re-plan a step
+    needs_opponent = "scripted"  # it predicts the paper's evader; others cost a re-plan a step
+    benchmark_roles = ("pursuer",)
 
     def __init__(self, config: GameConfig, role: str = "pursuer") -> None:
         reason = self.unsupported(config, role)

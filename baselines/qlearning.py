@@ -73,7 +73,9 @@ class QLearning(Agent):
     """Epsilon-greedy tabular Q-learning (see the module docstring)."""
 
     name = "qlearning"
-    learns = True
+    training = "online"
+    batched = True
+    benchmark_roles = ("pursuer", "evader")  # it learns either side
 
     def __init__(
         self, config: GameConfig, role: str = "pursuer", seed: int | None = None, **params: Any

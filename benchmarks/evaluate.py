@@ -1,19 +1,38 @@
-"""Playing policies over a fixed, seeded set of starts, and the figures of a benchmark run."""
+"""Playing policies over a fixed, seeded set of starts, and the figures of a benchmark run.
+
+Both ways of playing give the same records, ``agents.loop.GameRecord`` (every car's
+``Ending`` and the game's length in steps): the single env's through the one game loop
+(``agents.loop.play_game``), the batched arenas' from their arrays."""
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 import twocars
+from agents.base import Agent
+from agents.loop import Ending, GameRecord, Step, ending, play_game
 from agents.training import draw_starts
 from twocars.config import GameConfig
 from twocars.outcomes import OUTCOMES
+from twocars.policies import Policy
 from twocars.starts import Start, StartFilter
 
-Policy = Callable[[np.ndarray], float]
+__all__ = [
+    "Ending",
+    "GameRecord",
+    "batchable",
+    "ending",
+    "evaluation_starts",
+    "play",
+    "play_games",
+    "play_games_batched",
+    "summarise",
+    "time_ratios",
+    "trajectory",
+]
 
 
 def evaluation_starts(
@@ -25,47 +44,34 @@ def evaluation_starts(
 
 def play_games(
     config: GameConfig, policies: Mapping[str, Policy], starts: Sequence[Start], seed: int = 0
-) -> list[dict[str, Any]]:
+) -> list[GameRecord]:
     """Play one game from each start; returns per game the outcome of every car and the
     game's length in steps. Game k is reset with ``seed + k`` (the experiment preset's
     noise, jitter and packet loss are then reproducible)."""
     env = twocars.parallel_env(config=config)
-    games = []
-    for k, start in enumerate(starts):
-        obs, _ = env.reset(seed=seed + k, options={"initial_state": start})
-        outcomes: dict[str, dict[str, Any]] = {}
-        while env.agents:
-            actions = {a: np.array([policies[a](obs[a])], np.float32) for a in env.agents}
-            obs, _, terms, truncs, infos = env.step(actions)
-            for a, info in infos.items():
-                if terms[a] or truncs[a]:
-                    outcomes[a] = ending(info)
-        games.append({"outcomes": outcomes, "steps": env._arena.steps})
-    return games
+    return [play_game(env, policies, start, seed=seed + k) for k, start in enumerate(starts)]
 
 
-def ending(info: Mapping[str, Any]) -> dict[str, Any]:
-    """How a car's game ended, from its final info: the outcome's name, the time (s) and the
-    point (the interception point for a capture), as plain JSON-ready values."""
-    return {
-        "outcome": OUTCOMES[int(info["outcome"])],
-        "time": float(info["time"]),
-        "point": (float(info["point"][0]), float(info["point"][1])),
-    }
+def batchable(policy: Policy) -> bool:
+    """Whether ``policy`` plays on batched arenas: an agent declaring itself ``batched``, or
+    a plain law with an array version ``batch`` (``twocars.policies``)."""
+    if isinstance(policy, Agent):
+        return policy.batched
+    return callable(getattr(policy, "batch", None))
 
 
 def play(
     config: GameConfig, policies: Mapping[str, Policy], starts: Sequence[Start], seed: int = 0
-) -> list[dict[str, Any]]:
+) -> list[GameRecord]:
     """``play_games_batched`` when it plays the same games (the ideal game, and every policy
-    has an array version ``batch``), else ``play_games``."""
-    batchable = all(hasattr(policies[a], "batch") for a in config.agents)
-    if batchable and not config.realistic and len(starts) > 1:
+    ``batchable``), else ``play_games``."""
+    every = all(batchable(policies[a]) for a in config.agents)
+    if every and not config.realistic and len(starts) > 1:
         return play_games_batched(config, policies, starts)
     return play_games(config, policies, starts, seed)
 
 
-def summarise(games: Sequence[dict[str, Any]], evaders: Sequence[str]) -> dict[str, float]:
+def summarise(games: Sequence[GameRecord], evaders: Sequence[str]) -> dict[str, float]:
     """Capture rate, escape rate (target reached) and mean capture time, over evaders."""
     captured, escaped, times = 0, 0, []
     for game in games:
@@ -84,23 +90,25 @@ def summarise(games: Sequence[dict[str, Any]], evaders: Sequence[str]) -> dict[s
     }
 
 
-def trajectory(config: GameConfig, policies: Mapping[str, Policy], start: Start) -> dict[str, Any]:
+def trajectory(
+    config: GameConfig, policies: Mapping[str, Policy], start: Start | str
+) -> dict[str, Any]:
     """Every car's positions through one game from ``start``, and how it ended."""
     env = twocars.parallel_env(config=config)
-    obs, infos = env.reset(options={"initial_state": start})
-    paths = {a: [infos[a]["pose"][:2]] for a in env.possible_agents}
-    final: dict[str, Any] = {}
-    while env.agents:
-        actions = {a: np.array([policies[a](obs[a])], np.float32) for a in env.agents}
-        obs, _, terms, truncs, infos = env.step(actions)
-        for a, info in infos.items():
+    paths: dict[str, list[Any]] = {}
+
+    def first(infos: dict[str, dict[str, Any]]) -> None:
+        paths.update({a: [infos[a]["pose"][:2]] for a in env.possible_agents})
+
+    def follow(step: Step) -> None:
+        for a, info in step.infos.items():
             paths[a].append(info["pose"][:2])
-            if terms[a] or truncs[a]:
-                final[a] = ending(info)
-    return {"paths": {a: np.array(p) for a, p in paths.items()}, "final": final}
+
+    game = play_game(env, policies, start, on_reset=first, on_step=follow)
+    return {"paths": {a: np.array(p) for a, p in paths.items()}, "final": game["outcomes"]}
 
 
-def time_ratios(games: Sequence[dict[str, Any]], optimal_times: Sequence[float]) -> list[float]:
+def time_ratios(games: Sequence[GameRecord], optimal_times: Sequence[float]) -> list[float]:
     """Capture time / optimal capture time of every captured 1v1 game."""
     out = []
     for game, best in zip(games, optimal_times, strict=True):
@@ -112,9 +120,9 @@ def time_ratios(games: Sequence[dict[str, Any]], optimal_times: Sequence[float])
 
 def play_games_batched(
     config: GameConfig, policies: Mapping[str, Policy], starts: Sequence[Start]
-) -> list[dict[str, Any]]:
+) -> list[GameRecord]:
     """``play_games`` on batched arenas (``twocars.batch``): every start at once, the same
-    outcomes as the single env."""
+    records as the single env."""
     from twocars.batch import BatchGame, steer_many
 
     game = BatchGame(config, len(starts))
@@ -122,15 +130,15 @@ def play_games_batched(
     obs = game.observe()
     names = config.agents
     laws = [policies[a] for a in names]
-    games: list[dict[str, Any]] = [{"outcomes": {}, "steps": 0} for _ in starts]
+    games: list[GameRecord] = [{"outcomes": {}, "steps": 0} for _ in starts]
     while game.alive.any():
         steering = steer_many(laws, obs, game.alive)
         obs, _, terminated, truncated, outcome = game.step(steering)
         for a, i in np.argwhere(terminated | truncated):
-            games[a]["outcomes"][names[i]] = {
-                "outcome": OUTCOMES[int(outcome[a, i])],
-                "time": float(game.steps[a]) * config.dt,
-                "point": (float(game.x[a, i]), float(game.y[a, i])),
-            }
+            games[a]["outcomes"][names[i]] = Ending(
+                outcome=OUTCOMES[int(outcome[a, i])],
+                time=float(game.steps[a]) * config.dt,
+                point=(float(game.x[a, i]), float(game.y[a, i])),
+            )
             games[a]["steps"] = int(game.steps[a])
     return games

@@ -8,9 +8,8 @@ from __future__ import annotations
 import argparse
 import os
 
-import numpy as np
-
 import twocars
+from agents.loop import play_game
 from twocars.policies import pure_pursuit, seek_target
 
 
@@ -19,11 +18,8 @@ def draw(path: str) -> str:
     from twocars.render import save_png
 
     env = twocars.parallel_env(render_mode="rgb_array")
-    obs, _ = env.reset(options={"initial_state": "paper_test"})
     policies = {"pursuer_0": pure_pursuit(env.config), "evader_0": seek_target(env.config)}
-    while env.agents:
-        actions = {a: np.array([policies[a](obs[a])], np.float32) for a in env.agents}
-        obs, *_ = env.step(actions)
+    play_game(env, policies, "paper_test")
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
     save_png(env.render(), path)
     env.close()

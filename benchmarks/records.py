@@ -8,13 +8,15 @@ A record is what ``benchmarks.runner.execute`` returns::
      "metrics": {"capture_rate": number | null, ... every column of the report},
      "training": null | {"games": int, "env_steps": int, "wall_time_s": number,
                          "curve": [{"games": int, "capture_rate": number | null, ...}]},
-     "robustness": {label: {"capture_rate": number | null, ...}},          # optional
-     "test_start": {"paths": {car: [[x, y], ...]}, "outcome": str,         # optional
-                    "time": number | null, "point": [x, y]},
+     "robustness": {label: {"capture_rate": number | null, ...}},  # scenario.robustness
+     "test_start": {"paths": {car: [[x, y], ...]}, "outcome": str,  # scenario.test_start
+                    "time": number | null, "point": [x, y]},       # (pursuer_0's ending)
      # status "failed":
      "error": str, "traceback": str}
 
-``null`` is a missing figure (written for NaN: the files are strict JSON).
+``null`` is a missing figure (written for NaN: the files are strict JSON), e.g.
+``mean_time_ratio`` in a scenario without a reference. ``spec.scenario`` is a scenario's
+name or its plug-in spec (``"module:name"``).
 """
 
 from __future__ import annotations
@@ -158,7 +160,7 @@ def _test_start(test: dict[str, Any]) -> None:
     for v in test["point"]:
         _number(v, "test_start.point", missing_ok=False)
     paths = _mapping(test.get("paths"), "test_start.paths")
-    for car in ("pursuer_0", "evader_0"):  # the paper's 1v1 test start
+    for car in ("pursuer_0", "evader_0"):  # every game has them; the plot draws them
         if car not in paths:
             raise RecordError(f"test_start.paths has no {car!r}")
     for car, path in paths.items():

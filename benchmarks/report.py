@@ -118,7 +118,10 @@ def write_report(out: Path, records: list[dict[str, Any]], title: str) -> str:
     table = markdown_table(rows)
     figures = plot(out, records, rows)
     failures = [r for r in records if r["status"] != "ok"]
-    robust = robustness_table(records)
+    robust = {
+        scenario: robustness_table([r for r in records if r["spec"]["scenario"] == scenario])
+        for scenario in sorted({r["spec"]["scenario"] for r in records if r.get("robustness")})
+    }
     text = [
         f"# {title}",
         "",
@@ -126,12 +129,13 @@ def write_report(out: Path, records: list[dict[str, Any]], title: str) -> str:
         "",
         table,
     ]
-    if robust:
-        text += [
-            "## Robustness: paper_1v1 agents, trained without disturbances (capture rate)",
-            "",
-            robust,
-        ]
+    for scenario, table_text in robust.items():
+        if table_text:
+            text += [
+                f"## Robustness: {scenario} agents, trained without disturbances (capture rate)",
+                "",
+                table_text,
+            ]
     if failures:
         text += (
             ["## Failed runs", ""]
@@ -220,35 +224,52 @@ def plot(out: Path, records: list[dict[str, Any]], rows: list[dict[str, Any]]) -
             fig.tight_layout()
             names.append(save_figure(fig, out / name))
         plt.close(fig)
-    # trajectories from the paper's test start
-    tests = [
-        r
-        for r in ok
-        if r.get("test_start") and r["spec"]["seed"] == min(x["spec"]["seed"] for x in ok)
-    ]
-    if tests:
-        fig, ax = plt.subplots(figsize=(6.5, 5.5))
-        evader = tests[0]["test_start"]["paths"]["evader_0"]
-        e = np.array(evader)
-        ax.plot(e[:, 0], e[:, 1], "k--", label="evader (paper's law)")
-        for r in tests:
-            p = np.array(r["test_start"]["paths"]["pursuer_0"])
-            ax.plot(
-                p[:, 0],
-                p[:, 1],
-                label=f"{r['spec']['agent']}: {r['test_start']['outcome']} {figure(r['test_start']['time']):.2f} s",
-            )
-        cfg = get_scenario("paper_1v1").config()
-        x0, y0, x1, y1 = cfg.arena
-        ax.plot(*cfg.target, "go", markersize=10, label="target")
-        ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="0.4")
-        ax.set_aspect("equal")
-        ax.set_title("from the paper's test start")
-        ax.legend(fontsize=7, loc="lower right")
+    # trajectories from each scenario's test start
+    first_seed = min(x["spec"]["seed"] for x in ok)
+    tests = [r for r in ok if r.get("test_start") and r["spec"]["seed"] == first_seed]
+    shown = sorted({r["spec"]["scenario"] for r in tests})
+    if shown:
+        fig, axes = plt.subplots(1, len(shown), figsize=(6.5 * len(shown), 5.5), squeeze=False)
+        for ax, scenario in zip(axes[0], shown, strict=True):
+            _draw_test_start(ax, scenario, [r for r in tests if r["spec"]["scenario"] == scenario])
         fig.tight_layout()
         names.append(save_figure(fig, out / "trajectories.png"))
         plt.close(fig)
     return names
+
+
+def _draw_test_start(ax: Any, scenario_name: str, tests: list[dict[str, Any]]) -> None:
+    """The paths of ``tests`` (records of one scenario) from its test start: each pursuer's,
+    the evader's (one line when it follows the same path in every game, else each game's in
+    its pursuer's colour), and the arena and target of the scenario's game."""
+    try:
+        scenario: Any = get_scenario(scenario_name)
+        cfg, opponent = scenario.config(), scenario.opponent
+    except ValueError:  # a plug-in no longer importable: its paths only
+        scenario, cfg, opponent = None, None, "scenario unavailable"
+    evaders = [np.array(r["test_start"]["paths"]["evader_0"]) for r in tests]
+    longest = max(evaders, key=len)
+    same = all(np.allclose(e, longest[: len(e)]) for e in evaders)
+    if same:
+        ax.plot(longest[:, 0], longest[:, 1], "k--", label=f"evader ({opponent})")
+    for r, e in zip(tests, evaders, strict=True):
+        p = np.array(r["test_start"]["paths"]["pursuer_0"])
+        time_s = figure(r["test_start"]["time"])
+        label = f"{r['spec']['agent']}: {r['test_start']['outcome']} {time_s:.2f} s"
+        line = ax.plot(p[:, 0], p[:, 1], label=label)[0]
+        if not same:
+            ax.plot(e[:, 0], e[:, 1], "--", color=line.get_color(), linewidth=0.8)
+    if not same:
+        ax.plot([], [], "k--", linewidth=0.8, label=f"evader ({opponent}), dashed")
+    if cfg is not None:
+        x0, y0, x1, y1 = cfg.arena
+        if cfg.target is not None:
+            ax.plot(*cfg.target, "go", markersize=10, label="target")
+        ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="0.4")
+    ax.set_aspect("equal")
+    test_start = scenario.test_start if scenario is not None else "test"
+    ax.set_title(f"{scenario_name}: from the {test_start!r} start")
+    ax.legend(fontsize=7, loc="lower right")
 
 
 def save_figure(fig: Any, path: Path, dpi: int = 100) -> str:

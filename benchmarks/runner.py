@@ -15,15 +15,15 @@ from typing import Any
 
 import numpy as np
 
-import twocars
+from agents.base import Agent
 from agents.registry import agent_class, make_agent
-from agents.training import draw_starts, train_online
+from agents.training import TrainingReport, draw_starts, train_online
 from benchmarks.evaluate import play, summarise, time_ratios, trajectory
 from benchmarks.records import run_key
-from benchmarks.scenarios import get_scenario
+from benchmarks.scenarios import Scenario, function_name, get_scenario
 from twocars.config import make_config
 from twocars.io import finite_or_none, write_json_atomic
-from twocars.starts import Start, validate_start
+from twocars.starts import NAMED_STARTS, Start, validate_start
 
 EVAL_SEED = 2010
 """Seed of every scenario's evaluation starts; training starts use seed 1000 + run seed."""
@@ -35,8 +35,9 @@ DISTURBANCES: dict[str, dict[str, Any]] = {
     "actuator lag": {"actuator_lag": True},
     "experiment": make_config("experiment").to_dict(),
 }
-"""Robustness: the ``paper_1v1`` agents, trained without disturbances, evaluated under each
-disturbance alone and under the whole ``experiment`` preset (eps_dot filter included)."""
+"""Robustness (scenarios declaring it): the agents, trained without disturbances, evaluated
+under each disturbance alone and under the whole ``experiment`` preset (eps_dot filter
+included)."""
 
 
 @dataclass(frozen=True)
@@ -59,7 +60,7 @@ class RunSpec:
 
     @property
     def run_id(self) -> str:
-        return f"{self.agent.replace(':', '.')}__{self.scenario}__seed{self.seed}"
+        return f"{self.agent.replace(':', '.')}__{self.scenario.replace(':', '.')}__seed{self.seed}"
 
     @property
     def key(self) -> str:
@@ -80,9 +81,12 @@ def _plain(starts: list[Start]) -> list[dict[str, list[float]]]:
     return [{a: [float(v) for v in pose] for a, pose in s.items()} for s in starts]
 
 
-def _cache_header(scenario: Any, kind: str, seed: int, n: int) -> dict[str, Any]:
+def _cache_header(scenario: Scenario, kind: str, seed: int, n: int) -> dict[str, Any]:
     """What a start set is drawn for: a cache holding another's is not used."""
-    game = {"config": scenario.config().to_dict(), "capturable_only": scenario.capturable_only}
+    game = {
+        "config": scenario.config().to_dict(),
+        "start_filter": function_name(scenario.start_filter),
+    }
     return {
         "format": CACHE_FORMAT,
         "version": CACHE_VERSION,
@@ -122,14 +126,15 @@ def start_set(scenario_name: str, kind: str, seed: int, n: int, cache: str = "")
     (and they match their hash); otherwise it is drawn again, with a warning naming it."""
     scenario = get_scenario(scenario_name)
     config = scenario.config()
-    path = Path(cache) / f"{scenario_name}-{kind}-seed{seed}-n{n}.json" if cache else None
+    stem = f"{scenario_name.replace(':', '.')}-{kind}-seed{seed}-n{n}"
+    path = Path(cache) / f"{stem}.json" if cache else None
     header = _cache_header(scenario, kind, seed, n)
     if path is not None and (path.exists() or path.is_symlink()):
         try:
             return _read_cache(path, header, config)
         except ValueError as err:
             warnings.warn(f"start cache {path}: {err}; drawing it again", stacklevel=2)
-    starts = draw_starts(config, n, seed, scenario.start_filter())
+    starts = draw_starts(config, n, seed, scenario.filter())
     if path is not None:
         if path.is_dir():
             raise IsADirectoryError(f"start cache {path} is a directory")
@@ -138,14 +143,28 @@ def start_set(scenario_name: str, kind: str, seed: int, n: int, cache: str = "")
     return starts
 
 
-def optimal_times(scenario_name: str, starts: list[Start]) -> list[float] | None:
-    scenario = get_scenario(scenario_name)
-    if not scenario.capturable_only:
-        return None
-    from baselines.optimal import solve_start
+def compatible(agent: str, scenario: Scenario) -> str | None:
+    """Why ``agent`` is not run in ``scenario`` (None: it is), from what both declare."""
+    cls = agent_class(agent)
+    reason = cls.unsupported(scenario.config(), scenario.role)
+    if reason:
+        return reason
+    opponent = scenario.opponent_class()
+    learning_opponent = opponent.training != "none"
+    if learning_opponent and (cls.training == "own") != (opponent.training == "own"):
+        return "self-play pairs agents that train alike (online, or in their own loop)"
+    if scenario.independent and cls.training == "none":
+        return "a fixed law: independent learners are the shared one"
+    if scenario.independent and cls.training == "own":
+        return "trains in its own loop: independent learners learn side by side online"
+    if learning_opponent and cls.needs_opponent == "scripted":
+        return "plans against the scripted evader's known path"
+    return None
 
-    config = scenario.config()
-    return [solve_start(config, s).time for s in starts]
+
+def trains(agent: str, scenario: Scenario) -> bool:
+    """Whether a run of ``agent`` in ``scenario`` trains anything (it, or its opponent)."""
+    return agent_class(agent).training != "none" or scenario.opponent_learns()
 
 
 def execute(spec: RunSpec) -> dict[str, Any]:
@@ -176,25 +195,30 @@ SELF_PLAY_ROUNDS = 3
 
 
 def self_play(
-    agent: Any, co_learners: dict[str, Any], scenario: Any, spec: RunSpec, train: list, curve: Any
-) -> Any:
+    agent: Agent,
+    co_learners: dict[str, Agent],
+    scenario: Scenario,
+    spec: RunSpec,
+    train: list[Start],
+    curve: Any,
+) -> TrainingReport:
     """Alternating self-play for agents with their own training loop (PPO against PPO):
-    the budget in 2 x SELF_PLAY_ROUNDS parts; first the agent against the scripted side,
-    then each side in turn against the other's current (frozen) policy."""
-    from agents.training import TrainingReport
-
+    the budget in 2 x SELF_PLAY_ROUNDS parts; first the agent against the scenario's
+    ``first_opponent``, then each side in turn against the other's current (frozen) policy."""
     config = scenario.config()
     co_agent = next(iter(co_learners.values()))
-    if not getattr(co_agent, "own_training", False):
+    if co_agent.training != "own":
         raise ValueError("self-play needs both sides to train in their own loop")
-    scripted = scenario.opponents(config)
-    mine = [a for a in config.agents if a.startswith(scenario.role)]
+    if scenario.first_opponent is None:
+        raise ValueError(f"self-play needs the scenario's first_opponent ({scenario.name})")
+    first = scenario.fixed_opponents(config, 20_000 + 100 * spec.seed, scenario.first_opponent)
+    mine = scenario.cars(config)
     part = max(1, spec.budget // (2 * SELF_PLAY_ROUNDS))
     report = TrainingReport()
     for r in range(SELF_PLAY_ROUNDS):
-        against_agent = scripted if r == 0 else co_learners
+        against_agent = first if r == 0 else co_learners
         for who, against in ((agent, against_agent), (co_agent, dict.fromkeys(mine, agent))):
-            step = who.train(part, against, starts=train[2 * r * part :])
+            step = who.train(part, against, starts=train[2 * r * part :], seed=1000 + spec.seed)
             report.games += step.games
             report.env_steps += step.env_steps
             report.wall_time_s += step.wall_time_s
@@ -211,17 +235,18 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
         raise ValueError(f"{spec.agent} cannot play {spec.scenario}: {reason}")
     agent = make_agent(spec.agent, config, role=scenario.role)
     agent.seed(spec.seed)
-    opponents = scenario.opponents(config)
-    co_learners: dict[str, Any] = {}
-    if scenario.co_learner is not None:  # the other side learns too: one agent for its cars
-        other = "evader" if scenario.role == "pursuer" else "pursuer"
-        co_agent = make_agent(scenario.co_learner, config, role=other)
+    theirs = scenario.cars(config, scenario.other_role)
+    co_learners: dict[str, Agent] = {}
+    if scenario.opponent_learns():  # the other side learns too: one agent for its cars
+        co_agent = make_agent(scenario.opponent, config, role=scenario.other_role)
         co_agent.seed(10_000 + spec.seed)
         co_agent.set_budget(spec.budget)
-        co_learners = {a: co_agent for a in opponents}
-        opponents = {**opponents, **co_learners}
+        co_learners = dict.fromkeys(theirs, co_agent)
+        opponents: dict[str, Any] = dict(co_learners)
+    else:  # a fixed law: an agent for each car
+        opponents = dict(scenario.fixed_opponents(config, 20_000 + 100 * spec.seed))
     evaluation = start_set(spec.scenario, "eval", EVAL_SEED, spec.n_eval, spec.cache)
-    drivers = [a for a in config.agents if a.startswith(scenario.role)]
+    drivers = scenario.cars(config)
     evaders = [a for a in config.agents if a.startswith("evader")]
     own: dict[str, Any] = dict.fromkeys(drivers, agent)  # shared parameters by default
     if scenario.independent:  # one learner per car, learning side by side
@@ -238,18 +263,18 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
         return summarise(games, evaders)
 
     result: dict[str, Any] = {"training": None}
-    if (agent.learns or co_learners) and spec.budget > 0:
+    if (agent.training != "none" or co_learners) and spec.budget > 0:
         agent.set_budget(spec.budget)
         t0 = time.perf_counter()
         train = start_set(spec.scenario, "train", 1000 + spec.seed, spec.budget, spec.cache)
         starts_time = time.perf_counter() - t0
-        if getattr(agent, "own_training", False) and co_learners:  # alternating self-play
+        if agent.training == "own" and co_learners:  # alternating self-play
             report = self_play(agent, co_learners, scenario, spec, train, curve_point)
-        elif getattr(agent, "own_training", False):  # e.g. PPO: SB3's loop
-            report = agent.train(spec.budget, opponents, starts=train)  # type: ignore[attr-defined]
+        elif agent.training == "own":  # e.g. PPO: SB3's loop
+            report = agent.train(spec.budget, opponents, starts=train, seed=1000 + spec.seed)
             if spec.curve_every:
                 report.curve.append({"games": spec.budget, **curve_point(agent)})
-        elif agent.learns:  # the agent learns, with any co-learner at the same time
+        elif agent.training == "online":  # with any co-learner at the same time
             for other_agent in {id(a): a for a in co_learners.values()}.values():
                 other_agent.set_budget(spec.budget)
             report = train_online(
@@ -270,7 +295,7 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
     t0 = time.perf_counter()
     games = play(config, policies(), evaluation)
     metrics: dict[str, Any] = summarise(games, evaders)
-    best = optimal_times(spec.scenario, evaluation)
+    best = scenario.reference_times(evaluation)
     ratios = time_ratios(games, best) if best is not None else []
     metrics["mean_time_ratio"] = float(np.mean(ratios)) if ratios else float("nan")
     metrics["eval_wall_time_s"] = time.perf_counter() - t0
@@ -286,8 +311,8 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
             ratios = time_ratios(played, best) if best is not None else []
             figures["mean_time_ratio"] = float(np.mean(ratios)) if ratios else float("nan")
             result["robustness"][label] = figures
-    if spec.scenario == "paper_1v1":  # the paper's test start, for the trajectory plot
-        t = trajectory(config, policies(), twocars.PAPER_TEST_START)
+    if scenario.test_start is not None:  # the scenario's test start, for the trajectory plot
+        t = trajectory(config, policies(), NAMED_STARTS[scenario.test_start])
         result["test_start"] = {
             "paths": {a: p.round(3).tolist() for a, p in t["paths"].items()},
             "outcome": t["final"]["pursuer_0"]["outcome"],

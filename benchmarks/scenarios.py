@@ -1,14 +1,70 @@
-"""The benchmark's scenarios: a game, the side the benchmarked agent plays, the scripted other
-side, and how starts are drawn."""
+"""The benchmark's scenarios, as data: a game, the side benchmarked, its opponent, how starts
+are drawn, the reference times and a test start. The runner and the report read only these
+fields; a new scenario is one ``Scenario`` entry here, or a plug-in:
+
+- ``--scenarios mymodule:my_scenario`` names a ``Scenario`` object of an importable module;
+- ``register_scenario(Scenario(...))`` makes one available by its name in this process;
+- an installed package declares them in the ``twocars.scenarios`` entry-point group::
+
+    [project.entry-points."twocars.scenarios"]
+    my_scenario = "mypackage.scenarios:my_scenario"
+
+Functions (``start_filter``, ``reference``) are given as ``"module:function"`` specs (or the
+functions themselves), imported when used. Naming a module imports it, which runs its code:
+a plug-in's by design.
+"""
 
 from __future__ import annotations
 
+import importlib
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from importlib.metadata import entry_points
 from typing import Any
 
+from agents.base import ROLES, Agent
+from agents.registry import agent_class, make_agent
 from twocars.config import GameConfig, make_config
-from twocars.policies import Policy, default_evader, pure_pursuit
-from twocars.starts import StartFilter
+from twocars.starts import NAMED_STARTS, Start, StartFilter
+
+ENTRY_POINT_GROUP = "twocars.scenarios"
+CAPTURABLE = "baselines.optimal:capturable"
+"""Condition 3: starts the time-optimal pursuer captures before the evader reaches the target."""
+OPTIMAL = "benchmarks.scenarios:optimal_time"
+"""The time-optimal capture time against the paper's target-seeking evader."""
+Function = str | Callable[..., Any]
+"""A ``"module:function"`` spec, or the function."""
+
+
+def optimal_time(config: GameConfig, start: Start) -> float:
+    """The time-optimal capture time (s; inf if none) from a 1v1 start of the paper's game,
+    the evader seeking the target (``baselines.optimal.solve_start``)."""
+    from baselines.optimal import solve_start
+
+    return solve_start(config, start).time
+
+
+def load_function(spec: Function) -> Callable[..., Any]:
+    """The function a ``"module:function"`` spec names (``ValueError`` if it cannot)."""
+    if callable(spec):
+        return spec
+    module_name, _, attr = str(spec).partition(":")
+    try:
+        obj: Any = importlib.import_module(module_name)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError, ValueError) as err:
+        raise ValueError(f"cannot import {spec!r}: {err}") from err
+    if not callable(obj):
+        raise ValueError(f"{spec!r} is not a function")
+    return obj
+
+
+def function_name(spec: Function | None) -> str | None:
+    """A function spec as text (``"module:function"``), for hashes and messages."""
+    if spec is None or isinstance(spec, str):
+        return spec
+    return f"{spec.__module__}:{spec.__qualname__}"
 
 
 @dataclass(frozen=True)
@@ -18,83 +74,202 @@ class Scenario:
     name: str
     description: str
     preset: str = "paper"
-    overrides: dict[str, Any] = field(default_factory=dict)
+    """The game: a preset of ``twocars.config`` ..."""
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+    """... with these config fields changed."""
     role: str = "pursuer"
     """The side the benchmarked agent drives (every car of it, shared parameters)."""
-    capturable_only: bool = False
-    """Draw only starts meeting condition 3 (needs the 1v1 game with a target); then the
-    optimal capture time of each evaluation start is known."""
-    co_learner: str | None = None
-    """An agent that drives the other side and learns at the same time (None: scripted)."""
+    opponent: str = "seek_target"
+    """The agent driving the other side (a registered name or ``"module:Class"``). A fixed
+    law (``training = "none"``) drives each car of it; a learning one drives them all and
+    learns at the same time (online), or in turns with the benchmarked agent when both
+    train in their own loop (self-play)."""
+    first_opponent: str | None = None
+    """Self-play: the fixed agent the benchmarked one trains against in the first round,
+    before the learning opponent has a policy."""
+    start_filter: Function | None = None
+    """The condition every start meets (``twocars.starts.StartFilter``; None: the seeded
+    sampler's starts as drawn)."""
+    reference: Function | None = None
+    """The solver giving each evaluation start's best capture time, ``f(config, start) ->
+    seconds`` (the metric ``mean_time_ratio``); None: no reference."""
+    test_start: str | None = None
+    """A named start (``twocars.starts.NAMED_STARTS``) whose game each record keeps for the
+    trajectory plot; None: none."""
     robustness: bool = False
     """Also evaluate under each disturbance of ``benchmarks.runner.DISTURBANCES``."""
     independent: bool = False
     """Each car of the agent's side gets a learner of its own (default: shared parameters)."""
 
+    def __post_init__(self) -> None:
+        for key in ("name", "description", "preset", "opponent"):
+            if not isinstance(getattr(self, key), str) or not getattr(self, key):
+                raise ValueError(f"Scenario.{key} must be a non-empty string")
+        if self.role not in ROLES:
+            raise ValueError(f"Scenario.role must be one of {ROLES}, got {self.role!r}")
+        if self.test_start is not None and self.test_start not in NAMED_STARTS:
+            raise ValueError(
+                f"Scenario.test_start must be one of {sorted(NAMED_STARTS)}, got {self.test_start!r}"
+            )
+        object.__setattr__(self, "overrides", dict(self.overrides))
+
+    @property
+    def other_role(self) -> str:
+        """The opponent's side."""
+        return "evader" if self.role == "pursuer" else "pursuer"
+
     def config(self) -> GameConfig:
         return make_config(self.preset, **self.overrides)
 
-    def start_filter(self) -> StartFilter | None:
-        if not self.capturable_only:
+    def cars(self, config: GameConfig, role: str | None = None) -> list[str]:
+        """The cars of ``role`` (default: the benchmarked side) in ``config``."""
+        role = role or self.role
+        return [a for a in config.agents if a.startswith(role)]
+
+    def opponent_class(self) -> type[Agent]:
+        return agent_class(self.opponent)
+
+    def opponent_learns(self) -> bool:
+        """Whether the opponent trains (a co-learner) rather than being a fixed law."""
+        return self.opponent_class().training != "none"
+
+    def fixed_opponents(
+        self, config: GameConfig, seed: int, name: str | None = None
+    ) -> dict[str, Agent]:
+        """An agent ``name`` (default: ``opponent``, a fixed law) for each car of the other
+        side, car k seeded with ``seed + k``."""
+        name = name or self.opponent
+        out: dict[str, Agent] = {}
+        for k, car in enumerate(self.cars(config, self.other_role)):
+            out[car] = make_agent(name, config, role=self.other_role)
+            out[car].seed(seed + k)
+        return out
+
+    def filter(self) -> StartFilter | None:
+        """The start filter as a function (None: no filter)."""
+        return None if self.start_filter is None else load_function(self.start_filter)
+
+    def reference_times(self, starts: list[Start]) -> list[float] | None:
+        """The reference's best time for each start (None: the scenario has no reference)."""
+        if self.reference is None:
             return None
-        from baselines.optimal import capturable
-
-        return capturable
-
-    def opponents(self, config: GameConfig) -> dict[str, Policy]:
-        """Scripted policies for the side the agent does not drive."""
-        other = "evader" if self.role == "pursuer" else "pursuer"
-        law = default_evader(config) if other == "evader" else pure_pursuit(config)
-        return {a: law for a in config.agents if a.startswith(other)}
+        solve, config = load_function(self.reference), self.config()
+        return [float(solve(config, s)) for s in starts]
 
 
-SCENARIOS: dict[str, Scenario] = {
-    s.name: s
-    for s in (
-        Scenario(
-            "paper_1v1",
-            "the paper's game: one pursuer against the target-seeking evader, capturable starts",
-            capturable_only=True,
-            robustness=True,
-        ),
-        Scenario(
-            "learning_evader",
-            "the paper's game against a fuzzy actor-critic evader learning at the same time",
-            capturable_only=True,
-            co_learner="facl",
-        ),
-        Scenario(
-            "ppo_self_play",
-            "PPO against a PPO evader, alternating: each side trains against the other's policy",
-            capturable_only=True,
-            co_learner="ppo",
-        ),
-        Scenario(
-            "classic_1v1",
-            "the classic game of two cars (no target): the evader flees as long as it can",
-            preset="classic",
-        ),
-        Scenario(
-            "pursuit_2v1",
-            "two pursuers (shared parameters) against one target-seeking evader",
-            overrides={"n_pursuers": 2},
-        ),
-        Scenario(
-            "pursuit_2v1_independent",
-            "two pursuers learning independently (a learner each) against one evader",
-            overrides={"n_pursuers": 2},
-            independent=True,
-        ),
-        Scenario(
-            "pursuit_3v2",
-            "three pursuers (shared parameters) against two target-seeking evaders",
-            overrides={"n_pursuers": 3, "n_evaders": 2},
-        ),
-    )
-}
+BUILTIN = (
+    Scenario(
+        "paper_1v1",
+        "the paper's game: one pursuer against the target-seeking evader, capturable starts",
+        start_filter=CAPTURABLE,
+        reference=OPTIMAL,
+        test_start="paper_test",
+        robustness=True,
+    ),
+    Scenario(
+        "learning_evader",
+        "the paper's game against a fuzzy actor-critic evader learning at the same time",
+        opponent="facl",
+        start_filter=CAPTURABLE,
+        reference=OPTIMAL,  # the times against the scripted evader, as a yardstick
+    ),
+    Scenario(
+        "ppo_self_play",
+        "PPO against a PPO evader, alternating: each side trains against the other's policy",
+        opponent="ppo",
+        first_opponent="seek_target",
+        start_filter=CAPTURABLE,
+        reference=OPTIMAL,  # the times against the scripted evader, as a yardstick
+    ),
+    Scenario(
+        "classic_1v1",
+        "the classic game of two cars (no target): the evader flees as long as it can",
+        preset="classic",
+        opponent="flee",
+    ),
+    Scenario(
+        "pursuit_2v1",
+        "two pursuers (shared parameters) against one target-seeking evader",
+        overrides={"n_pursuers": 2},
+    ),
+    Scenario(
+        "pursuit_2v1_independent",
+        "two pursuers learning independently (a learner each) against one evader",
+        overrides={"n_pursuers": 2},
+        independent=True,
+    ),
+    Scenario(
+        "pursuit_3v2",
+        "three pursuers (shared parameters) against two target-seeking evaders",
+        overrides={"n_pursuers": 3, "n_evaders": 2},
+    ),
+    Scenario(
+        "paper_1v1_swerve",
+        "the paper's game against the swerving evader (it dodges into the pursuer's turning "
+        "circle when close), from the paper's capturable starts; no reference: the solver "
+        "predicts the target-seeking evader",
+        opponent="swerve",
+        start_filter=CAPTURABLE,
+        test_start="paper_test",
+    ),
+)
+SCENARIOS: dict[str, Scenario] = {}
+"""The registered scenarios by name (the built-in ones first)."""
+_LOADED: dict[str, Scenario] = {}
+
+
+def register_scenario(scenario: Scenario) -> Scenario:
+    """Make ``scenario`` available by its name (one scenario per name)."""
+    if not isinstance(scenario, Scenario):
+        raise TypeError(f"register_scenario takes a Scenario, got {scenario!r}")
+    existing = SCENARIOS.get(scenario.name)
+    if existing is not None and existing != scenario:
+        raise ValueError(f"scenario name {scenario.name!r} is already registered")
+    SCENARIOS[scenario.name] = scenario
+    return scenario
+
+
+for _scenario in BUILTIN:
+    register_scenario(_scenario)
+
+
+def _entry_points() -> dict[str, str]:
+    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def _load_spec(spec: str) -> Scenario:
+    module_name, _, attr = spec.partition(":")
+    if not module_name or not attr:
+        raise ValueError(f"scenario spec {spec!r} must be 'module:name'")
+    try:
+        obj: Any = importlib.import_module(module_name)
+        for part in attr.split("."):
+            obj = getattr(obj, part)
+    except (ImportError, AttributeError) as err:
+        raise ValueError(f"cannot import scenario {spec!r}: {err}") from err
+    if not isinstance(obj, Scenario):
+        raise ValueError(f"{spec!r} is not a benchmarks.scenarios.Scenario")
+    return obj
+
+
+def available_scenarios() -> list[str]:
+    """Every scenario name: the registered ones in order, then installed entry points."""
+    return [*SCENARIOS, *sorted(set(_entry_points()) - set(SCENARIOS))]
 
 
 def get_scenario(name: str) -> Scenario:
-    if name not in SCENARIOS:
-        raise ValueError(f"unknown scenario {name!r}; valid scenarios: {sorted(SCENARIOS)}")
-    return SCENARIOS[name]
+    """The scenario of a registered name, an entry point or a ``"module:name"`` spec."""
+    if name in SCENARIOS:
+        return SCENARIOS[name]
+    if name not in _LOADED:
+        plugins = _entry_points()
+        if name in plugins:
+            _LOADED[name] = _load_spec(plugins[name])
+        elif ":" in name:
+            _LOADED[name] = _load_spec(name)
+        else:
+            raise ValueError(
+                f"unknown scenario {name!r}; valid scenarios: {available_scenarios()} "
+                "or 'module:name'"
+            )
+    return _LOADED[name]

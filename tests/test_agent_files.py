@@ -144,21 +144,7 @@ def test_a_crafted_sb3_zip_runs_no_code(tmp_path):
     assert not marker.exists()
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        "facl",
-        "facl_improved",
-        "facl_batched",
-        "qlearning",
-        "ppo",
-        "pure_pursuit",
-        "pn",
-        "optimal",
-        "seek_target",
-        "swerve",
-    ],
-)
+@pytest.mark.parametrize("name", registry.available())  # every registered agent: a new one too
 def test_every_builtin_agent_saves_an_npz_read_without_pickle(tmp_path, name, ppo):
     agent = ppo if name == "ppo" else make_agent(name, CFG)
     path = tmp_path / f"{name}.npz"
@@ -168,7 +154,7 @@ def test_every_builtin_agent_saves_an_npz_read_without_pickle(tmp_path, name, pp
     loaded = Agent.load(path)
     assert type(loaded) is type(agent)
     obs = _observations(16)
-    if hasattr(agent, "batch"):
+    if agent.batched:  # declared: its array version is compared
         assert np.array_equal(loaded.batch(obs), agent.batch(obs))
     else:
         assert [loaded.act(o) for o in obs[:3]] == [agent.act(o) for o in obs[:3]]
@@ -375,7 +361,7 @@ def test_declared_sizes_are_checked_before_any_data_is_read(tmp_path, monkeypatc
             zf.writestr(f"{key}.npy", _npy_bytes(arrays[key]))
     with pytest.raises(AgentFileError, match="chi declares shape"):
         Agent.load(path)
-    monkeypatch.setattr("agents.base.MAX_FILE_BYTES", 1000)  # the total cap
+    monkeypatch.setattr("agents.files.MAX_FILE_BYTES", 1000)  # the total cap
     _write(tmp_path / "facl.npz", header, {**arrays, "chi": np.zeros((5, 5))})
     with pytest.raises(AgentFileError, match="declares .* bytes of arrays"):
         Agent.load(tmp_path / "facl.npz")

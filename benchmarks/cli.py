@@ -1,0 +1,151 @@
+"""The command line of ``python -m benchmarks.run``: parsed and checked, every misuse a
+one-line ``error:`` at parse time."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Iterable
+from typing import Any
+
+from agents.registry import agent_class, available
+from benchmarks.scenarios import available_scenarios, get_scenario
+from benchmarks.suites import SUITES
+
+MAX_SEED = 1_000_000
+"""The largest run seed (the runs derive other seeds from it: 1000 + seed, 100 * seed + k)."""
+
+
+def _names(
+    parser: argparse.ArgumentParser,
+    option: str,
+    text: str | None,
+    valid: Iterable[str],
+    what: str,
+    load: Callable[[str], Any],
+) -> tuple[str, ...] | None:
+    """The comma-separated names of ``option`` (None: not given), each checked; a misuse is
+    a one-line ``parser.error``. Each is loaded (``load``: agents' classes, scenarios, their
+    ``module:name`` specs included) here, so that a broken plug-in is an error, not a
+    traceback."""
+    if text is None:
+        return None
+    names = tuple(n.strip() for n in text.split(","))
+    if not any(names):
+        parser.error(f"{option} is empty; give comma-separated {what}s, or leave it out")
+    if "" in names:
+        parser.error(f"{option} {text!r} has an empty {what} name")
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        parser.error(f"{option} repeats {', '.join(repeated)}")
+    valid = list(valid)
+    for n in names:
+        if n not in valid and ":" not in n:
+            parser.error(f"unknown {what} {n!r}; valid {what}s: {sorted(valid)}")
+        try:
+            load(n)
+        except Exception as err:  # a plug-in's import can raise anything
+            if not isinstance(err, ValueError):  # the registries' errors name the plug-in
+                err = ValueError(f"cannot load {what} {n!r}: {type(err).__name__}: {err}")
+            parser.error(str(err).replace("\n", " "))
+    return names
+
+
+def _seeds(parser: argparse.ArgumentParser, text: str | None) -> tuple[int, ...] | None:
+    """The ``--seeds`` (None: not given): distinct integers in [0, MAX_SEED]."""
+    if text is None:
+        return None
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        seeds = tuple(int(p) for p in parts)
+    except ValueError:
+        parser.error(f"--seeds must be comma-separated integers, got {text!r}")
+    bad = [s for s in seeds if not 0 <= s <= MAX_SEED]
+    if bad:
+        parser.error(f"--seeds must be integers in [0, {MAX_SEED}], got {bad[0]}")
+    repeated = sorted({s for s in seeds if seeds.count(s) > 1})
+    if repeated:
+        parser.error(f"--seeds repeats {', '.join(map(str, repeated))}")
+    return seeds
+
+
+def parse(argv: list[str] | None, description: str | None = None) -> argparse.Namespace:
+    """The command line of ``benchmarks.run`` (``description``: its help text), checked:
+    every misuse is a one-line ``error:`` (exit code 2)."""
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.run",
+        description=description,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--suite", default="default", help=f"one of {sorted(SUITES)} (default: default)"
+    )
+    parser.add_argument("--agents", help="comma-separated agent names or module:Class specs")
+    parser.add_argument(
+        "--scenarios",
+        help=f"comma-separated, of {available_scenarios()} or module:name specs",
+    )
+    parser.add_argument(
+        "--seeds", help=f"comma-separated distinct integers in [0, {MAX_SEED}], e.g. 0,1,2"
+    )
+    parser.add_argument("--budget", type=int, help="training games per learning run")
+    parser.add_argument("--out", help="results folder (default: results/<suite>)")
+    parser.add_argument("--resume", action="store_true", help="skip runs already finished in --out")
+    parser.add_argument(
+        "--executor", choices=["serial", "process", "ray"], help="(default: process)"
+    )
+    parser.add_argument("--workers", type=int, help="parallel workers (default: all cores)")
+    parser.add_argument(
+        "--address", help="Ray cluster address (default: RAY_ADDRESS or a local Ray)"
+    )
+    parser.add_argument("--list", action="store_true", help="print the planned runs and exit")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    args = parser.parse_args(argv)
+    if args.suite not in SUITES:
+        parser.error(f"unknown suite {args.suite!r}; valid suites: {sorted(SUITES)}")
+    if args.budget is not None and args.budget < 0:
+        parser.error("--budget must be >= 0")
+    if args.workers is not None and args.workers < 1:
+        parser.error("--workers must be >= 1")
+    args.seed_list = _seeds(parser, args.seeds)
+    if args.suite == "paper":
+        _check_paper(parser, args)
+    args.agent_names = _names(parser, "--agents", args.agents, available(), "agent", agent_class)
+    args.scenario_names = _names(
+        parser, "--scenarios", args.scenarios, available_scenarios(), "scenario", get_scenario
+    )
+    args.executor = args.executor or "process"
+    return args
+
+
+def _check_paper(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """``--suite paper`` is one pipeline (benchmarks.paper): it honours ``--budget`` (its
+    training games) and one ``--seeds`` value (agent seed s, training starts seed 1 + s);
+    the options it cannot honour are errors, or noted when they change nothing."""
+    for option, value in (("--agents", args.agents), ("--scenarios", args.scenarios)):
+        if value is not None:
+            parser.error(
+                f"--suite paper trains and evaluates its own controllers in the paper's game; "
+                f"{option} does not apply (use --suite default or quick)"
+            )
+    if args.seed_list is not None and len(args.seed_list) != 1:
+        parser.error(
+            "--suite paper takes one seed (--seeds s: agent seed s, training starts 1 + s)"
+        )
+    if args.budget is not None and args.budget < 1:
+        parser.error("--suite paper needs --budget >= 1 (its training games)")
+    ignored = [
+        option
+        for option, given in (
+            ("--resume", args.resume),
+            ("--executor", args.executor is not None),
+            ("--workers", args.workers is not None),
+            ("--address", args.address is not None),
+        )
+        if given
+    ]
+    if ignored:
+        print(
+            f"note: --suite paper runs in this process from scratch; it ignores {', '.join(ignored)}",
+            file=sys.stderr,
+        )
