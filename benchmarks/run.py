@@ -32,12 +32,14 @@ from benchmarks.cli import MAX_SEED, parse
 from benchmarks.report import write_report
 from benchmarks.suites import SUITES, Suite, plan
 from benchmarks.sweep import die_with_parent, finished, sweep
+from twocars.malloc import keep_freed_memory
 
 __all__ = ["MAX_SEED", "SUITES", "Suite", "die_with_parent", "finished", "main", "plan", "sweep"]
 
 
 def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]:
     args = parse(argv, __doc__)
+    keep_freed_memory()  # batched arenas' temporaries reuse memory (process-wide: opt-in)
     out = Path(args.out or f"results/{args.suite}")
     suite = SUITES[args.suite]
     if suite is None:
