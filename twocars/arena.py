@@ -4,7 +4,7 @@ Each car is a kinematic body with a sensor disc of radius l/2 moving by the kine
 Eqs 19-20, ``x' = V cos(theta), y' = V sin(theta), theta' = (V/R) delta``. The steering delta
 is held for one step of ``dt`` seconds; the car then travels an exact circular arc, which
 pymunk integrates exactly because each step the body is given the arc's chord velocity and
-the turn rate (``twocars.rules.arc_velocity``). The space steps once per joint action.
+the turn rate (``twocars.rules.arc_velocities``). The space steps once per joint action.
 pymunk's collision handlers report the step's contacts (``Contacts``), which
 ``twocars.rules.settle`` turns into events:
 
@@ -26,7 +26,7 @@ from typing import Any
 import pymunk
 
 from twocars.config import GameConfig
-from twocars.rules import arc_velocity, car_constants
+from twocars.rules import arc_velocities, car_constants
 
 Pose = tuple[float, float, float]
 
@@ -41,7 +41,6 @@ try:
 except ImportError:  # pragma: no cover - depends on pymunk's internals
     _chipmunk = None
 _set_velocity = pymunk.Body.velocity.fset  # not Body.__setattr__, a Python-level hook
-_set_angular_velocity = pymunk.Body.angular_velocity.fset
 _CATEGORY = {PURSUER: 0b0001, EVADER: 0b0010, TARGET: 0b0100, WALL: 0b1000}
 _MASK = {PURSUER: 0b1010, EVADER: 0b1101, TARGET: 0b0010, WALL: 0b0011}  # whom each touches
 
@@ -134,7 +133,6 @@ class Arena:
             self.x[i], self.y[i], self.heading[i], self.turn[i] = float(x), float(y), float(th), 0.0
             body = self.bodies[i]
             body.position = (self.x[i], self.y[i])
-            body.angle = self.heading[i]
             self.space.add(body, self.shapes[i])  # type: ignore[union-attr]
             self.alive[i] = True
         self.live = list(range(self.n_cars))
@@ -152,33 +150,29 @@ class Arena:
         for i in live:
             if lag:  # Tables 1-2: y[k+1] = a y[k] + (1 - a) y_steady, a per LAG_PERIOD
                 a_v, a_w = (p ** (dt / LAG_PERIOD) for p in self.poles[i])
-                w = a_w * turn[i] + (1.0 - a_w) * max_turn[i] * steering[i]
+                turn[i] = a_w * turn[i] + (1.0 - a_w) * max_turn[i] * steering[i]
                 current[i] = a_v * current[i] + (1.0 - a_v) * speed[i]
             else:
-                w = max_turn[i] * steering[i]  # Eqs 19-20: theta' = (V / R) delta
-            velocity = arc_velocity(current[i], w, heading[i], dt)  # the arc's chord
-            if fast:
-                _chipmunk.cpBodySetVelocity(handles[i], velocity)
-                _chipmunk.cpBodySetAngularVelocity(handles[i], w)
-            else:
-                _set_velocity(bodies[i], velocity)
-                _set_angular_velocity(bodies[i], w)
-            turn[i] = w
-        if fast:  # Chipmunk's step itself: no body is added or removed while it runs
-            _chipmunk.cpSpaceStep(self._space_handle, dt)
-        else:
-            self.space.step(dt)  # type: ignore[union-attr]
-        self.steps += 1
-        self.time += dt
+                turn[i] = max_turn[i] * steering[i]  # Eqs 19-20: theta' = (V / R) delta
+        velocities = arc_velocities(current, turn, heading, dt, live)  # the arcs' chords
         x, y = self.x, self.y
-        for i in live:
-            if fast:
+        if fast:  # Chipmunk's step itself: no body is added or removed while it runs
+            for i, velocity in zip(live, velocities, strict=True):
+                _chipmunk.cpBodySetVelocity(handles[i], velocity)
+            _chipmunk.cpSpaceStep(self._space_handle, dt)
+            for i in live:
                 p = _chipmunk.cpBodyGetPosition(handles[i])
                 x[i], y[i] = p.x, p.y
-                heading[i] = _chipmunk.cpBodyGetAngle(handles[i])
-            else:
+        else:
+            for i, velocity in zip(live, velocities, strict=True):
+                _set_velocity(bodies[i], velocity)
+            self.space.step(dt)  # type: ignore[union-attr]
+            for i in live:
                 x[i], y[i] = bodies[i].position
-                heading[i] = bodies[i].angle
+        for i in live:  # as pymunk integrates an angle (a + w dt), which it does not need
+            heading[i] += turn[i] * dt
+        self.steps += 1
+        self.time += dt
         if not self._pending:
             return None
         return self._contacts()

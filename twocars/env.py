@@ -15,7 +15,7 @@ from twocars.actions import steering_value
 from twocars.arena import Arena, Contacts
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds, index, markdown_table, rate_bound, relative
-from twocars.outcomes import CAPTURED, TIME_OUT
+from twocars.outcomes import CAPTURED, PLAYING, TIME_OUT
 from twocars.realism import Camera, jittered_dt
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
 from twocars.schema import car_info, state_space
@@ -296,8 +296,10 @@ class PursuitEvasionEnv(ParallelEnv):
             ended, stopped = self._referee(contacts, playing, rewards)
             for i in stopped:  # a car put out by a contact stops turning: its last view
                 raw[i] = self._relative(i)
-        t = arena.time
-        infos = {names[i]: car_info(x[i], y[i], heading[i], t) for i in playing}
+        t, infos = arena.time, {}
+        for i in playing:  # twocars.schema.car_info, inlined: the hot path
+            pose = np.array((x[i], y[i], heading[i]))
+            infos[names[i]] = {"pose": pose, "outcome": PLAYING, "time": t, "point": pose[:2]}
         if ended:
             terminations, truncations = self._finish(playing, ended, infos)
         else:

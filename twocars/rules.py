@@ -18,6 +18,7 @@ reported a contact or the time limit was hit, so its scalar hot path keeps its s
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -33,17 +34,33 @@ def car_constants(config: GameConfig) -> tuple[list[float], list[float]]:
     return speed, max_turn
 
 
+def arc_velocities(
+    speed: Sequence[float],
+    turn: Sequence[float],
+    heading: Sequence[float],
+    dt: float,
+    cars: Iterable[int],
+) -> list[tuple[float, float]]:
+    """The velocities that move ``cars`` along the exact arcs of Eqs 19-20 in one step: a
+    car at ``heading`` turning at ``turn`` (rad/s) for ``dt`` travels the chord of its arc,
+    at the chord's heading (mid-arc), with length V dt sin(h)/h for the half turn
+    h = turn dt / 2. pymunk integrates a kinematic body as p + v dt, so the body lands on
+    the arc's end. (One call per step, not per car: the single env's hot path. The batched
+    arenas compute the same on arrays with series for sin and cos, ``twocars.series``: 10x
+    cheaper than numpy's, measured.)"""
+    sin, cos = math.sin, math.cos
+    out = []
+    for i in cars:
+        half = 0.5 * turn[i] * dt
+        v = speed[i] * sin(half) / half if half != 0.0 else speed[i]
+        chord = heading[i] + half
+        out.append((v * cos(chord), v * sin(chord)))
+    return out
+
+
 def arc_velocity(speed: float, turn: float, heading: float, dt: float) -> tuple[float, float]:
-    """The velocity that moves a car along the exact arc of Eqs 19-20 in one step: a car at
-    ``heading`` turning at ``turn`` (rad/s) for ``dt`` travels the chord of its arc, at the
-    chord's heading (mid-arc), with length V dt sin(h)/h for the half turn h = turn dt / 2.
-    pymunk integrates a kinematic body as p + v dt, so the body lands on the arc's end.
-    (``twocars.batch`` computes the same on arrays with series for sin and cos, 10x cheaper
-    than numpy's, measured.)"""
-    half = 0.5 * turn * dt
-    v = speed * math.sin(half) / half if half != 0.0 else speed
-    chord = heading + half
-    return v * math.cos(chord), v * math.sin(chord)
+    """``arc_velocities`` of one car."""
+    return arc_velocities((speed,), (turn,), (heading,), dt, (0,))[0]
 
 
 def settle(

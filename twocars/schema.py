@@ -19,12 +19,8 @@ def car_info(x: float, y: float, heading: float, time: float) -> dict[str, Any]:
     """The info of a car still playing (the schema every info has). Its ``point`` is its own
     position: not NaN, which PettingZoo's ``seed_test`` (``np.allclose``) and Tianshou's
     buffer (``MalformedBufferError``) both refuse."""
-    return {
-        "pose": np.array((x, y, heading)),
-        "outcome": PLAYING,
-        "time": time,
-        "point": np.array((x, y)),
-    }
+    pose = np.array((x, y, heading))
+    return {"pose": pose, "outcome": PLAYING, "time": time, "point": pose[:2]}
 
 
 def state_space(config: GameConfig) -> spaces.Box:
