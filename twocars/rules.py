@@ -26,6 +26,9 @@ from twocars.config import GameConfig
 from twocars.outcomes import CAPTURED, LEFT, OPPONENTS_OUT, REACHED, TIME_OUT
 
 
+_NONE = np.zeros(0, dtype=np.intp)
+
+
 def car_constants(config: GameConfig) -> tuple[list[float], list[float]]:
     """Each car's forward speed V (px/s) and maximum turn rate V/R (rad/s), pursuers first."""
     n_p, n_e = config.n_pursuers, config.n_evaders
@@ -88,12 +91,15 @@ def settle(
     """
     n_p, c = config.n_pursuers, playing.shape[1]
     flat_playing = playing.reshape(-1)
-    pairs = pairs[flat_playing[pairs[:, 0]] & flat_playing[pairs[:, 1]]]
     out = np.zeros(playing.size, dtype=bool)
-    out[pairs[:, 0]] = True
-    caught = np.flatnonzero(out)  # each evader once, however many pursuers touch it
-    home = on_target[flat_playing[on_target] & ~out[on_target]]
-    out[home] = True
+    caught = home = left = _NONE  # (each empty kind skipped: the single env's ends are rare
+    if len(pairs):  # and small, where numpy's fixed cost per call dominates)
+        pairs = pairs[flat_playing[pairs[:, 0]] & flat_playing[pairs[:, 1]]]
+        out[pairs[:, 0]] = True
+        caught = np.flatnonzero(out)  # each evader once, however many pursuers touch it
+    if len(on_target):
+        home = on_target[flat_playing[on_target] & ~out[on_target]]
+        out[home] = True
     flat_outcome, flat_rewards = outcome.reshape(-1), rewards.reshape(-1)
     for cars, code, reward, tally in (
         (caught, CAPTURED, config.capture_reward, captures),
@@ -108,8 +114,8 @@ def settle(
             gain = np.where(playing[arenas, :n_p], reward, 0.0)
             rewards[arenas, :n_p] += gain if c - n_p == 1 else gain * count[:, None]
             tally[arenas] += count
-    left = outside[flat_playing[outside] & ~out[outside]]
-    if len(left):
+    if len(outside):
+        left = outside[flat_playing[outside] & ~out[outside]]
         flat_outcome[left] = LEFT
         flat_rewards[left] += config.loss_reward
     return np.concatenate([caught, home, left])
