@@ -212,7 +212,8 @@ class Agent:
             "config": self.config.to_dict(),
         }
         buffer = io.BytesIO()
-        np.savez(buffer, __header__=np.array(json.dumps(header)), **self.arrays())
+        arrays: dict[str, Any] = self.arrays()  # (numpy's stub: one might be allow_pickle)
+        np.savez(buffer, __header__=np.array(json.dumps(header)), **arrays)
         write_bytes_atomic(path, buffer.getvalue())
 
     @classmethod
@@ -241,7 +242,7 @@ class Agent:
             except (TypeError, ValueError) as err:
                 raise AgentFileError(f"{path}: the header's config is invalid: {err}") from err
             try:
-                agent = target(config, role=header["role"], **header["hyperparameters"])  # type: ignore[call-arg]
+                agent = target(config, role=header["role"], **header["hyperparameters"])
             except (TypeError, ValueError) as err:
                 raise AgentFileError(
                     f"{path}: the header's hyperparameters do not fit {target.__name__}: {err}"

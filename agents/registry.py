@@ -61,7 +61,7 @@ def register(name: str | type[Agent] | None = None) -> Any:
         if key == Agent.name:
             raise ValueError(f"{cls.__qualname__} has no name: set its name or @register(name)")
         if cls.name == Agent.name:  # no name of its own: the registered one
-            cls.name = key  # type: ignore[misc]
+            cls.name = key
         if cls.name != key:
             raise ValueError(
                 f"@register({key!r}) on {cls.__qualname__}, whose name is {cls.name!r}"

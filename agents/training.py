@@ -91,7 +91,7 @@ def train_online(
     if len(starts) < games:
         raise ValueError(f"{games} games need {games} starts, got {len(starts)}")
     distinct = list({id(a): a for a in drivers.values()}.values())
-    policies = {**opponents, **drivers}
+    policies: dict[str, Policy] = {**opponents, **drivers}
 
     def learn(step: Step) -> None:
         for name, a in step.actions.items():

@@ -136,7 +136,7 @@ def intercept(
     left = np.zeros((2, 2, n_switch), dtype=bool)  # controls that already left the arena
     if k_first > 1:  # rolled out up to k_first - 1 only to know which left the arena
         xs, ys = rollouts(config, pursuer, np.arange(1, k_first), n_switch)
-        left = ((xs < x0) | (xs > x1) | (ys < y0) | (ys > y1)).any(-1)
+        left = np.any((xs < x0) | (xs > x1) | (ys < y0) | (ys > y1), axis=-1)
     for k0 in range(k_first, steps + 1, block):
         k = np.arange(k0, min(k0 + block, steps + 1))
         xs, ys = rollouts(config, pursuer, k, n_switch)

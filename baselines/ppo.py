@@ -26,7 +26,7 @@ from __future__ import annotations
 import os
 import time
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -75,7 +75,8 @@ class Scaled(gym.ObservationWrapper):
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
-        low, high = env.observation_space.low, env.observation_space.high
+        space = cast(gym.spaces.Box, env.observation_space)
+        low, high = space.low, space.high
         self._centre = (high + low) / 2
         self._scale = (high - low) / 2
         self.observation_space = gym.spaces.Box(-1.0, 1.0, low.shape, np.float32)

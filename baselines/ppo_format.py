@@ -295,7 +295,7 @@ def read_sb3_zip(path: str | os.PathLike[str]) -> Any:
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     try:
-        model = PPO.load(path, device="cpu")
+        model = PPO.load(os.fspath(path), device="cpu")
     except (ValueError, KeyError, OSError, EOFError, zipfile.BadZipFile) as err:
         raise AgentFileError(f"{path} is not a readable SB3 PPO file: {err}") from err
     if (

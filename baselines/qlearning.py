@@ -172,7 +172,7 @@ class QLearning(Agent):
         self._last = (s, a)
         return self._levels[a]
 
-    def learn(self, obs, action, reward, next_obs, terminated, truncated) -> None:  # type: ignore[no-untyped-def]
+    def learn(self, obs, action, reward, next_obs, terminated, truncated) -> None:
         p = self.params
         s = self.state(obs)
         if self._last is not None and self._last[0] == s:

@@ -150,6 +150,7 @@ def draw_figures(
         fig.tight_layout()
         names.append(save_figure(fig, out / f"surface_{name}.png", dpi=110))
         plt.close(fig)
+    assert cfg.target is not None  # the paper's game has one
     evader = seek_target(cfg)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.8), sharey=True)
     for ax, name in zip(axes, ("facl", "facl_improved"), strict=True):

@@ -172,13 +172,16 @@ def evaluation_seconds(n: int, repeats: int, seed: int = 0) -> dict[str, float]:
     game, with ``benchmarks.evaluate.play`` (batched arenas)."""
     from agents.registry import make_agent
     from benchmarks.evaluate import evaluation_starts, play
-    from twocars.policies import default_evader
+    from twocars.policies import Policy, default_evader
 
     cfg = twocars.make_config()
     starts = evaluation_starts(cfg, n, seed)
     out = {}
     for name in EVALUATED:
-        policies = {"pursuer_0": make_agent(name, cfg), "evader_0": default_evader(cfg)}
+        policies: dict[str, Policy] = {
+            "pursuer_0": make_agent(name, cfg),
+            "evader_0": default_evader(cfg),
+        }
         times = []
         for _ in range(repeats):
             t0 = time.perf_counter()

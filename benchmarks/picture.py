@@ -21,7 +21,9 @@ def draw(path: str) -> str:
     policies = {"pursuer_0": pure_pursuit(env.config), "evader_0": seek_target(env.config)}
     play_game(env, policies, "paper_test")
     os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    save_png(env.render(), path)
+    frame = env.render()
+    assert frame is not None  # rgb_array mode
+    save_png(frame, path)
     env.close()
     return path
 

@@ -10,6 +10,7 @@ import gymnasium
 import numpy as np
 import pettingzoo
 import pytest
+from conftest import assert_same
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from pettingzoo.test import parallel_api_test, parallel_seed_test, render_test
 
@@ -52,7 +53,7 @@ def test_many_step_determinism(kwargs):
     a, b = run(), run()
     assert len(a) == len(b) > 10
     for x, y in zip(a, b, strict=True):
-        assert repr(x) == repr(y)
+        assert_same(x, y)
 
 
 def test_reset_seed_reproduces_start_and_none_continues():
@@ -134,7 +135,7 @@ def test_envs_are_picklable_and_continue_identically():
         if not env.agents:
             break
         actions = {a: np.full(1, -0.2, np.float32) for a in env.agents}
-        assert repr(env.step(actions)) == repr(clone.step(actions))
+        assert_same(env.step(actions), clone.step(actions))
     gym_env = pickle.loads(pickle.dumps(PursuerEnv()))
     gym_env.reset(seed=0)
     import cloudpickle

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import play, steer
+from conftest import assert_same, play, steer
 
 import twocars
 from twocars.arena import Arena
@@ -131,5 +131,5 @@ def test_fast_path_and_public_properties_give_the_same_game():
             trace.append(
                 env.step({a: rng.uniform(-1, 1, 1).astype(np.float32) for a in env.agents})
             )
-        runs.append(repr(trace))
-    assert runs[0] == runs[1]
+        runs.append(trace)
+    assert_same(runs[0], runs[1])

@@ -54,3 +54,17 @@ def test_lint_is_clean():
     for args in (["check", "."], ["format", "--check", "."]):
         out = subprocess.run([ruff, *args], cwd=ROOT, capture_output=True, text=True)
         assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_types_are_clean():
+    """mypy, configured in pyproject.toml ([tool.mypy]: the four packages), reports nothing."""
+    import importlib.util
+    import subprocess
+    import sys
+
+    import pytest
+
+    if importlib.util.find_spec("mypy") is None:  # pragma: no cover - mypy is in the test extra
+        pytest.skip("mypy is part of the test extra: pip install -e '.[test]'")
+    out = subprocess.run([sys.executable, "-m", "mypy"], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stdout + out.stderr

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import assert_same, same
 from pettingzoo.test import parallel_api_test
 
 import twocars
@@ -40,9 +41,9 @@ def test_preset_is_valid_and_checked():
 def test_experiment_is_reproducible_for_a_seed():
     a = run(twocars.parallel_env(preset="experiment"), 60)
     b = run(twocars.parallel_env(preset="experiment"), 60)
-    assert repr(a) == repr(b)
+    assert_same(a, b)
     c = run(twocars.parallel_env(preset="experiment"), 60, seed=1)
-    assert repr(a) != repr(c)
+    assert not same(a, c)
 
 
 def test_camera_noise_has_the_configured_spread():
@@ -107,4 +108,4 @@ def test_evaluation_under_the_experiment_is_reproducible():
     rng = np.random.default_rng(3)
     starts = [sample_start(cfg, rng) for _ in range(8)]
     policies = {"pursuer_0": pure_pursuit(cfg), "evader_0": seek_target(cfg)}
-    assert repr(play_games(cfg, policies, starts)) == repr(play_games(cfg, policies, starts))
+    assert_same(play_games(cfg, policies, starts), play_games(cfg, policies, starts))

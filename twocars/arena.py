@@ -19,9 +19,9 @@ arrived, left) is removed from the space (``remove``) and keeps its last pose.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 import pymunk
 
@@ -40,7 +40,9 @@ try:
     from pymunk._chipmunk_cffi import lib as _chipmunk
 except ImportError:  # pragma: no cover - depends on pymunk's internals
     _chipmunk = None
-_set_velocity = pymunk.Body.velocity.fset  # not Body.__setattr__, a Python-level hook
+# not Body.__setattr__, a Python-level hook (mypy reads a property with a setter as an overload)
+_set_velocity: Callable[[pymunk.Body, tuple[float, float]], None]
+_set_velocity = pymunk.Body.velocity.fset  # type: ignore[attr-defined]
 _CATEGORY = {PURSUER: 0b0001, EVADER: 0b0010, TARGET: 0b0100, WALL: 0b1000}
 _MASK = {PURSUER: 0b1010, EVADER: 0b1101, TARGET: 0b0010, WALL: 0b0011}  # whom each touches
 
@@ -223,7 +225,10 @@ class Arena:
         self.time, self.v = game_time, v
 
 
-def _sensor(shape: pymunk.Shape, kind: int) -> pymunk.Shape:
+_Shape = TypeVar("_Shape", bound=pymunk.Shape)
+
+
+def _sensor(shape: _Shape, kind: int) -> _Shape:
     shape.sensor = True
     shape.collision_type = kind
     shape.filter = pymunk.ShapeFilter(categories=_CATEGORY[kind], mask=_MASK[kind])

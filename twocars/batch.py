@@ -44,7 +44,6 @@ chosen arenas (the vector env resets finished ones at the next step: Gymnasium's
 from __future__ import annotations
 
 import math
-import numbers
 import os
 from typing import Any
 
@@ -54,7 +53,7 @@ import pymunk.batch as pb
 
 from twocars import rules
 from twocars.arena import EVADER, PURSUER, _sensor
-from twocars.config import GameConfig
+from twocars.config import GameConfig, is_integer
 from twocars.observation import ARRAY, index, rate_bound, relative
 from twocars.outcomes import CAPTURED, TIME_OUT
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
@@ -108,7 +107,7 @@ class BatchGame:
         arenas, call ``twocars.malloc.keep_freed_memory()`` once (process-wide)."""
         if config.realistic:
             raise ValueError("batched arenas play the ideal game: turn the realism options off")
-        if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
+        if not is_integer(n) or n < 1:
             raise ValueError(f"the number of arenas must be an integer >= 1, got {n!r}")
         n = int(n)
         need = _bytes_needed(config, n)

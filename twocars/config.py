@@ -216,6 +216,12 @@ class GameConfig:
         return cls(**kwargs)
 
 
+def is_integer(value: object) -> bool:
+    """``value`` is an integer of any type (numpy's too) but not a bool. (A function of an
+    ``object``: mypy takes ``int`` and ``numbers.Integral`` for disjoint types.)"""
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
 def _finite(name: str, value: Any) -> None:
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
         raise ValueError(f"{name} must be a finite number, got {value!r}")

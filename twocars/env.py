@@ -291,7 +291,7 @@ class PursuitEvasionEnv(ParallelEnv):
             )  # fmt: skip
         self._raw = raw
         rewards = self._rewards(playing, before, raw, dt or self.config.dt)
-        ended = {}
+        ended: dict[int, End] = {}
         if contacts is not None or arena.steps >= self.max_cycles:
             ended, stopped = self._referee(contacts, playing, rewards)
             for i in stopped:  # a car put out by a contact stops turning: its last view
@@ -499,7 +499,9 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._renderer is None:
             from twocars.render import Renderer  # pygame only when rendering
 
-            self._renderer = Renderer(self.config, self.render_mode, self.metadata["render_fps"])
+            mode = self.render_mode
+            assert mode is not None, "a renderer is made only to render"
+            self._renderer = Renderer(self.config, mode, self.metadata["render_fps"])
         return self._renderer
 
     def close(self) -> None:

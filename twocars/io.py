@@ -94,7 +94,7 @@ def remove_stale_temporaries(path: Path) -> list[Path]:
     pattern = re.compile(
         rf"\.{re.escape(path.name)}\.(?:([0-9a-f]{{8}})-(\d+)\.)?[a-z0-9_]{{8}}\.tmp"
     )
-    removed = []
+    removed: list[Path] = []
     try:
         entries = list(os.scandir(path.parent))
     except OSError:

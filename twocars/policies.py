@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -37,19 +37,20 @@ class SteerToward:
     turn_rate: float
     dt: float
     offset: float = 0.0
+    _i: int = field(init=False, repr=False, compare=False)  # the entry's index
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_i", int(index(self.entry)[0]))
 
     def __call__(self, obs: np.ndarray) -> float:
-        error = float(obs[self._i])  # type: ignore[attr-defined]
+        error = float(obs[self._i])
         if self.offset:
             error = wrap(error - self.offset)
         return turn_toward(error, self.turn_rate, self.dt)
 
     def batch(self, obs: np.ndarray) -> np.ndarray:
         """The steering for many observations at once (rows)."""
-        error = obs[:, self._i].astype(np.float64)  # type: ignore[attr-defined]
+        error = obs[:, self._i].astype(np.float64)
         if self.offset:
             error = wrap(error - self.offset)
         return np.clip(-error / (self.turn_rate * self.dt), -1.0, 1.0)

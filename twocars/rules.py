@@ -25,7 +25,6 @@ import numpy as np
 from twocars.config import GameConfig
 from twocars.outcomes import CAPTURED, LEFT, OPPONENTS_OUT, REACHED, TIME_OUT
 
-
 _NONE = np.zeros(0, dtype=np.intp)
 
 
@@ -108,11 +107,12 @@ def settle(
         if len(cars):  # the evader loses the reward, every playing pursuer gains it
             flat_outcome[cars] = code
             flat_rewards[cars] -= reward
+            count: int | np.ndarray
             arenas, count = cars // c, 1  # one evader: each arena at most once
             if c - n_p > 1:
                 arenas, count = np.unique(arenas, return_counts=True)
             gain = np.where(playing[arenas, :n_p], reward, 0.0)
-            rewards[arenas, :n_p] += gain if c - n_p == 1 else gain * count[:, None]
+            rewards[arenas, :n_p] += gain if isinstance(count, int) else gain * count[:, None]
             tally[arenas] += count
     if len(outside):
         left = outside[flat_playing[outside] & ~out[outside]]

@@ -79,7 +79,7 @@ class BatchedVecEnv(VecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs)
 
-    def step_wait(self):
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         game, car = self.game, self._car
         rest = self._rest
         steering = np.zeros((self.num_envs, game.n_cars))
@@ -102,7 +102,7 @@ class BatchedVecEnv(VecEnv):
         self._obs = obs
         return self._view(obs), rewards[:, car].astype(np.float32), done, infos
 
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:  # type: ignore[override]
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
         self._pool = StartPool(self.config, np.random.default_rng(seed), self._pool.size)
         return [seed] * self.num_envs
 

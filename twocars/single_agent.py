@@ -22,7 +22,7 @@ it: there the game always truncates itself.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -59,7 +59,7 @@ class SingleAgentView(gym.Env):
     ``normalize=True``: observations mapped from their bounds to [-1, 1]. Other keyword
     arguments go to ``PursuitEvasionEnv`` (config fields, ``preset``, ``max_cycles``, ...)."""
 
-    metadata: ClassVar[dict[str, Any]] = {
+    metadata: dict[str, Any] = {  # noqa: RUF012 - as gymnasium declares it (per instance)
         "render_modes": list(PursuitEvasionEnv.metadata["render_modes"]),
         "render_fps": PursuitEvasionEnv.metadata["render_fps"],
     }

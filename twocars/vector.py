@@ -30,9 +30,8 @@ drawn by ``twocars.render`` (pygame-ce).
 from __future__ import annotations
 
 import math
-import numbers
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -40,7 +39,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from twocars.batch import BatchGame
-from twocars.config import GameConfig, make_config
+from twocars.config import GameConfig, is_integer, make_config
 from twocars.env import PursuitEvasionEnv
 from twocars.observation import Normalizer, bounds
 from twocars.outcomes import CAPTURED
@@ -55,15 +54,9 @@ RENDERED = 16
 def episode_limit(config: GameConfig, max_episode_steps: int | None) -> GameConfig:
     """``config`` with ``max_cycles`` capped at ``max_episode_steps`` (None or -1: no cap;
     anything else must be a positive integer)."""
-    if max_episode_steps is None or (
-        isinstance(max_episode_steps, numbers.Integral) and max_episode_steps == -1
-    ):
+    if max_episode_steps is None or (is_integer(max_episode_steps) and max_episode_steps == -1):
         return config
-    if (
-        isinstance(max_episode_steps, bool)
-        or not isinstance(max_episode_steps, numbers.Integral)
-        or max_episode_steps < 1
-    ):
+    if not is_integer(max_episode_steps) or max_episode_steps < 1:
         raise ValueError(
             f"max_episode_steps must be a positive integer (or None, -1: no limit), "
             f"got {max_episode_steps!r}"
@@ -86,7 +79,7 @@ class _ArenaRow:
 class SingleAgentVectorEnv(VectorEnv):
     """``num_envs`` games on batched arenas seen by one car, ``learner``."""
 
-    metadata: ClassVar[dict[str, Any]] = {
+    metadata: dict[str, Any] = {  # noqa: RUF012 - as gymnasium declares it (per instance)
         "autoreset_mode": AutoresetMode.NEXT_STEP,
         "render_modes": ["rgb_array"],
         "render_fps": PursuitEvasionEnv.metadata["render_fps"],
@@ -198,7 +191,7 @@ class SingleAgentVectorEnv(VectorEnv):
         self._obs = obs
         return self._view(obs), reward, term, trunc, self._infos(code)
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | None:  # type: ignore[override]  # one image, not a tuple
         """The first arenas (up to ``RENDERED``) on a grid, one H x W x 3 uint8 image (with
         ``render_mode="rgb_array"``; else None)."""
         if not self._renderers:
