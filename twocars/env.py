@@ -183,7 +183,8 @@ class PursuitEvasionEnv(ParallelEnv):
         self._car_radius = config.car_radius
         self._c = closing_speed(config)
         self._far = reinforcement_far(config)
-        self._opponent = [0] * len(self._names)  # whom each car chases or watches
+        # whom each car chases or watches (twocars.rules.assign; 1v1: the other car)
+        self._opponent = [1, 0] if len(self._names) == 2 else [0] * len(self._names)
         self._steering = [0.0] * len(self._names)
         # camera noise, packet loss and the eps_dot filter (twocars.realism), None if off
         self._camera = Camera(config, self._names) if config.realistic else None
@@ -232,7 +233,8 @@ class PursuitEvasionEnv(ParallelEnv):
         self.agents = list(self._names)
         self._captures, self._reached = np.zeros(1, np.int64), np.zeros(1, np.int64)  # tallies
         self._capture_point = (0.0, 0.0)
-        self._assign()
+        if not self._one_on_one:  # 1v1: each car's opponent is the other, for good
+            self._assign()
         if self.render_mode is not None:  # start the trails now; draw only when asked
             self._make_renderer().reset(self)
         self._raw = [self._relative(i) for i in range(len(self._names))]
