@@ -58,3 +58,4 @@ def test_recipe_runs(script, modules, install, args, players):
     assert done.returncode == 0, done.stderr[-3000:]
     last = done.stdout.strip().splitlines()[-1]
     assert last.startswith(f"{script} {players}"), last
+    assert "playing=" not in last  # games are tallied by how they ended

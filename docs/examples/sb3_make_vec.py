@@ -20,7 +20,8 @@ project ships on the same batched arenas and scripted opponents, in SB3's conven
 ``scale=True``: observations divided by their bounds' half-widths); and then runs the
 trained policy on the ``make_vec`` env, where ``model.predict`` takes the (N, 14) batch
 of observations as it comes (scaled the same way), counting each finished game's
-``infos["outcome"]`` (a code of ``twocars.OUTCOMES``, masked by ``infos["_outcome"]``).
+``infos["outcome"]`` (a code of ``twocars.OUTCOMES`` for every game on every step, 0 while
+it plays: a game ended where the code is > 0).
 
 Run it
 ------
@@ -97,7 +98,7 @@ def main() -> None:
     for _ in range(args.eval_steps):
         actions, _ = model.predict((obs - centre) / half, deterministic=True)
         obs, rewards, terminated, truncated, infos = envs.step(actions)
-        for code in infos["outcome"][infos["_outcome"]]:
+        for code in infos["outcome"][infos["outcome"] > 0]:
             outcomes[twocars.OUTCOMES[code]] += 1
     envs.close()
 
