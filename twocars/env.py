@@ -11,21 +11,20 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from twocars import rules
-from twocars.actions import steering_value
-from twocars.arena import Arena, Contacts
+from twocars.actions import check_action_keys, steering_value
+from twocars.arena import Arena
 from twocars.config import GameConfig, make_config
 from twocars.observation import bounds, index, markdown_table, rate_bound, relative
-from twocars.outcomes import CAPTURED, PLAYING, TIME_OUT
+from twocars.outcomes import PLAYING, TIME_OUT
 from twocars.realism import Camera, jittered_dt
-from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
-from twocars.schema import car_info, state_space
-from twocars.starts import Start, StartFilter, sample_start, validate_start, wrap_heading
+from twocars.referee import End, Referee
+from twocars.rewards import closing_speed, reinforcement_far, step_rewards
+from twocars.schema import car_info, state_space, state_vector
+from twocars.starts import Start, StartFilter, sample_start, validate_start
 
 _F32 = np.float32
 _D, _T, _EPS_DOT = (int(k) for k in index("distance", "target_distance", "eps_dot"))
-End = tuple[int, tuple[float, float]]  # (outcome code, point) of a car whose game ended
 FINISHED_AGENTS = ("remove", "keep")
-_ONE = np.zeros(1, dtype=np.intp)  # the one arena's row, for twocars.rules
 
 
 class PursuitEvasionEnv(ParallelEnv):
@@ -143,7 +142,7 @@ class PursuitEvasionEnv(ParallelEnv):
     ) -> None:
         if finished_agents not in FINISHED_AGENTS:
             raise ValueError(
-                f"finished_agents must be one of {FINISHED_AGENTS}, got {finished_agents!r}"
+                f"finished_agents must be one of {FINISHED_AGENTS}: {finished_agents!r}"
             )
         if max_cycles is not None:  # a config field like any other: validated there
             overrides["max_cycles"] = max_cycles
@@ -164,17 +163,12 @@ class PursuitEvasionEnv(ParallelEnv):
         self.possible_agents = config.agents
         self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
         low, high = bounds(config)
-        self.observation_spaces = {
-            a: spaces.Box(low, high, dtype=_F32) for a in self.possible_agents
-        }
-        self.action_spaces = {
-            a: spaces.Box(-1.0, 1.0, (1,), dtype=_F32) for a in self.possible_agents
-        }
+        self.observation_spaces = {a: spaces.Box(low, high, dtype=_F32) for a in config.agents}
+        self.action_spaces = {a: spaces.Box(-1.0, 1.0, (1,), _F32) for a in config.agents}
         self.agents: list[str] = []
         self.state_space = state_space(config)
         self._arena = Arena(config)
-        self._zero_obs = np.zeros(len(low), dtype=_F32)
-        self._final: dict[str, dict[str, Any]] = {}  # keep: finished cars' final infos
+        self._referee = Referee(config)  # the rules at game ends: tallies, points, keep mode
         self._rng = np.random.default_rng()
         self._n_p = config.n_pursuers
         self._names = self.possible_agents
@@ -190,8 +184,6 @@ class PursuitEvasionEnv(ParallelEnv):
         self._camera = Camera(config, self._names) if config.realistic else None
         self._jitter = config.dt_jitter > 0
         self._one_on_one = len(self._names) == 2  # then the pairing never changes
-        self._captures, self._reached = np.zeros(1, np.int64), np.zeros(1, np.int64)
-        self._capture_point = (0.0, 0.0)
         self._renderer: Any = None
 
     # ---- spaces -------------------------------------------------------------------------
@@ -231,8 +223,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self.start: Start = start
         self._arena.reset([start[a] for a in self._names])
         self.agents = list(self._names)
-        self._captures, self._reached = np.zeros(1, np.int64), np.zeros(1, np.int64)  # tallies
-        self._capture_point = (0.0, 0.0)
+        self._referee.reset()
         if not self._one_on_one:  # 1v1: each car's opponent is the other, for good
             self._assign()
         if self.render_mode is not None:  # start the trails now; draw only when asked
@@ -246,7 +237,6 @@ class PursuitEvasionEnv(ParallelEnv):
             )
         else:
             obs = {a: np.array(self._raw[i], dtype=_F32) for i, a in enumerate(self._names)}
-        self._final = {}
         x, y, heading = self._arena.x, self._arena.y, self._arena.heading
         infos = {a: car_info(x[i], y[i], heading[i], 0.0) for i, a in enumerate(self._names)}
         if self.render_mode == "human":
@@ -261,7 +251,7 @@ class PursuitEvasionEnv(ParallelEnv):
             raise RuntimeError("step() on a finished game: call reset() first")
         arena, names = self._arena, self._names
         if len(actions) != len(arena.live):
-            self._check_action_keys(actions)
+            check_action_keys(actions, self.possible_agents, arena.live)
         playing = arena.live[:]
         steering = self._steering
         for i in playing:
@@ -271,7 +261,9 @@ class PursuitEvasionEnv(ParallelEnv):
                 steering[i] = v if -1.0 <= v <= 1.0 else steering_value(names[i], v)
             else:
                 if names[i] not in actions:
-                    self._check_action_keys(actions)  # raises, naming the agents
+                    check_action_keys(
+                        actions, self.possible_agents, arena.live
+                    )  # raises, naming the agents
                 steering[i] = steering_value(names[i], a)
         dt = jittered_dt(self.config, self._rng) if self._jitter else None  # Fig. 8
         contacts = arena.step(steering, dt)  # the physics: one space.step(dt)
@@ -292,10 +284,12 @@ class PursuitEvasionEnv(ParallelEnv):
                 target, rate_max, r,
             )  # fmt: skip
         self._raw = raw
-        rewards = self._rewards(playing, before, raw, dt or self.config.dt)
+        rewards = step_rewards(
+            self.config, names, playing, before, raw, dt or self.config.dt, self._c, self._far
+        )
         ended: dict[int, End] = {}
         if contacts is not None or arena.steps >= self.max_cycles:
-            ended, stopped = self._referee(contacts, playing, rewards)
+            ended, stopped = self._referee.judge(arena, contacts, playing, rewards, self.max_cycles)
             for i in stopped:  # a car put out by a contact stops turning: its last view
                 raw[i] = self._relative(i)
         t, infos = arena.time, {}
@@ -315,112 +309,18 @@ class PursuitEvasionEnv(ParallelEnv):
         else:
             obs = {names[i]: np.array(raw[i], dtype=_F32) for i in playing}
         if self._keep:
-            self._keep_finished(obs, rewards, terminations, truncations, infos, ended)
+            over = not arena.live
+            self._referee.keep(over, ended, obs, rewards, terminations, truncations, infos)
+            self.agents = [] if over else list(names)
         if self.render_mode is not None:
             self._record_and_show()
         return obs, rewards, terminations, truncations, infos
-
-    def _keep_finished(
-        self,
-        obs: dict[str, np.ndarray],
-        rewards: dict[str, float],
-        terminations: dict[str, bool],
-        truncations: dict[str, bool],
-        infos: dict[str, dict[str, Any]],
-        ended: dict[int, End],
-    ) -> None:
-        """``finished_agents="keep"``: every car stays in ``agents`` until the game ends. A car
-        that finished gets its step's result with done flags held back, then a zero
-        observation, zero reward and its final info; at the game's end every car gets the
-        same done flag: truncated if the game timed out, else terminated (so that wrappers
-        that end an episode when all agents agree, as RLlib's, see it end)."""
-        names, final = self._names, self._final
-        for i in ended:
-            final[names[i]] = infos[names[i]]
-        over = not self._arena.live
-        timed_out = over and any(truncations.values())
-        for name, info in final.items():
-            if name not in obs:  # finished in an earlier step
-                obs[name] = self._zero_obs.copy()
-                rewards[name] = 0.0
-                infos[name] = info
-        for name in names:
-            terminations[name] = over and not timed_out
-            truncations[name] = timed_out
-        self.agents = [] if over else list(names)
 
     def _record_and_show(self) -> None:
         if self._renderer is not None:
             self._renderer.record(self)
         if self.render_mode == "human":
             self.render()
-
-    def _rewards(
-        self,
-        playing: list[int],
-        before: list[tuple[float, ...]],
-        after: list[tuple[float, ...]],
-        dt: float,
-    ) -> dict[str, float]:
-        """Step rewards from the observations before and after the step, relative to the same
-        opponents: Eq. 45 for pursuers, progress for evaders (``twocars.rewards``)."""
-        cfg, names, n_p = self.config, self._names, self._n_p
-        c, near, far = self._c, cfg.capture_radius, self._far
-        no_target = self._target is None
-        rewards: dict[str, float] = {}
-        for i in playing:
-            d0, d1 = before[i][_D], after[i][_D]
-            if i < n_p:  # Eqs 43-45: DeltaD over the step, D_dot = DeltaD / dt
-                rewards[names[i]] = reinforcement(d1, (d1 - d0) / dt, c, near, far)
-            else:
-                target_change = None if no_target else after[i][_T] - before[i][_T]
-                rewards[names[i]] = evader_progress(d1 - d0, target_change, cfg)
-        return rewards
-
-    def _referee(
-        self, contacts: Contacts | None, playing: list[int], rewards: dict[str, float]
-    ) -> tuple[dict[int, End], list[int]]:
-        """The rules (``twocars.rules``, as the batched arenas apply them) on this step's
-        contacts and the time limit, with one arena: terminal rewards, and how the game
-        ended for each car that is out, with its point (a capture's is the interception
-        point: the evader's position, also for the pursuers of a game decided by it); and
-        the cars the contacts put out, which stop turning."""
-        cfg, names, arena, n = self.config, self._names, self._arena, len(self._names)
-        alive = np.zeros((1, n), dtype=bool)
-        alive[0, playing] = True
-        reward = np.zeros((1, n))
-        for i in playing:
-            reward[0, i] = rewards[names[i]]
-        outcome = np.zeros((1, n), dtype=np.int64)
-        stopped: list[int] = []
-        if contacts is not None:
-            out = rules.settle(
-                cfg, alive, np.array(contacts.pairs, dtype=np.intp).reshape(-1, 2),
-                np.array(contacts.on_target, dtype=np.intp),
-                np.array(contacts.outside, dtype=np.intp), reward, outcome, self._captures,
-                self._reached,
-            )  # fmt: skip
-            if len(out):
-                stopped = out.tolist()
-                for i in stopped:
-                    arena.turn[i] = 0.0
-                alive.reshape(-1)[out] = False
-                rules.decide(cfg, alive, _ONE, self._captures, self._reached, outcome)
-        if arena.steps >= self.max_cycles:  # time limit: truncation, not termination
-            rules.time_out(cfg, np.array([arena.steps]), self.max_cycles, alive, outcome, reward)
-        for i in playing:
-            rewards[names[i]] = float(reward[0, i])
-        codes = outcome[0].tolist()
-        caught = [i for i in range(self._n_p, n) if codes[i] == CAPTURED]
-        if caught:
-            self._capture_point = (arena.x[caught[-1]], arena.y[caught[-1]])
-        ended: dict[int, End] = {}
-        for i in playing:
-            if codes[i]:
-                own = (arena.x[i], arena.y[i])
-                point = self._capture_point if codes[i] == CAPTURED and i < self._n_p else own
-                ended[i] = (codes[i], point)
-        return ended, stopped
 
     def _finish(
         self, playing: list[int], ended: dict[int, End], infos: dict[str, dict[str, Any]]
@@ -439,21 +339,6 @@ class PursuitEvasionEnv(ParallelEnv):
                 arena.remove(i)
         self.agents = [names[i] for i in arena.live]
         return terminations, truncations
-
-    def _check_action_keys(self, actions: dict[str, Any]) -> None:
-        """Every playing agent has an action; an action for a finished agent is checked and
-        ignored (as PettingZoo's ``aec_to_parallel`` does); an unknown name raises."""
-        playing = [self._names[i] for i in self._arena.live]
-        for name, action in actions.items():
-            if name not in self.agent_name_mapping:
-                raise ValueError(
-                    f"action for unknown agent {name!r}; agents are {self.possible_agents}"
-                )
-            if name not in playing and action is not None:
-                steering_value(name, action)  # a bad value is an error even when ignored
-        missing = [a for a in playing if a not in actions]
-        if missing:
-            raise ValueError(f"missing actions for agents {missing}")
 
     # ---- geometry -----------------------------------------------------------------------
     def _assign(self) -> bool:
@@ -476,17 +361,10 @@ class PursuitEvasionEnv(ParallelEnv):
             self._target, self._rate_max, self._car_radius,
         )  # fmt: skip
 
-    # ---- global state (centralised critics) ----------------------------------------------
     def state(self) -> np.ndarray:
         """The whole game (``state_space``): every car's (x, y, heading, alive) in agent order,
-        then the target's (x, y) when the game has one; float32."""
-        a, live = self._arena, set(self._arena.live)
-        values: list[float] = []
-        for i in range(len(self._names)):
-            values += [a.x[i], a.y[i], wrap_heading(a.heading[i]), float(i in live)]
-        if self._target is not None:
-            values += list(self._target)
-        return np.array(values, dtype=_F32)
+        then the target's (x, y) when the game has one; float32 (``twocars.schema``)."""
+        return state_vector(self._arena, self._target)
 
     # ---- rendering ----------------------------------------------------------------------
     def render(self, *_: Any, **__: Any) -> np.ndarray | None:
@@ -501,9 +379,8 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._renderer is None:
             from twocars.render import Renderer  # pygame only when rendering
 
-            mode = self.render_mode
-            assert mode is not None, "a renderer is made only to render"
-            self._renderer = Renderer(self.config, mode, self.metadata["render_fps"])
+            assert self.render_mode is not None, "a renderer is made only to render"
+            self._renderer = Renderer(self.config, self.render_mode, self.metadata["render_fps"])
         return self._renderer
 
     def close(self) -> None:

@@ -29,7 +29,7 @@ import numpy as np
 from twocars.config import GameConfig
 from twocars.observation import index
 
-_D = int(index("distance")[0])
+_D, _T = (int(k) for k in index("distance", "target_distance"))
 
 
 def closing_speed(config: GameConfig) -> float:
@@ -83,3 +83,29 @@ class ObservedReinforcement:
         """The same for rows of observations (k, SIZE): a (k,) array."""
         d0, d1 = obs[:, _D].astype(np.float64), next_obs[:, _D].astype(np.float64)
         return reinforcement(d1, (d1 - d0) / self.dt, self.c, self.near, self.far, xp=np)
+
+
+def step_rewards(
+    config: GameConfig,
+    names: list[str],
+    playing: list[int],
+    before: list[tuple[float, ...]],
+    after: list[tuple[float, ...]],
+    dt: float,
+    closing: float,
+    far: float,
+) -> dict[str, float]:
+    """The single env's step rewards from the observations before and after the step,
+    relative to the same opponents: Eqs 43-45 for pursuers (DeltaD over the step, D_dot =
+    DeltaD / dt), progress for evaders. ``closing``, ``far``: ``closing_speed`` and
+    ``reinforcement_far`` of ``config``."""
+    n_p, near, no_target = config.n_pursuers, config.capture_radius, config.target is None
+    rewards: dict[str, float] = {}
+    for i in playing:
+        d0, d1 = before[i][_D], after[i][_D]
+        if i < n_p:
+            rewards[names[i]] = reinforcement(d1, (d1 - d0) / dt, closing, near, far)
+        else:
+            target_change = None if no_target else after[i][_T] - before[i][_T]
+            rewards[names[i]] = evader_progress(d1 - d0, target_change, config)
+    return rewards

@@ -11,6 +11,7 @@ from gymnasium import spaces
 from twocars.config import GameConfig
 from twocars.observation import bounds, index
 from twocars.outcomes import PLAYING
+from twocars.starts import wrap_heading
 
 _F32 = np.float32
 
@@ -35,3 +36,15 @@ def state_space(config: GameConfig) -> spaces.Box:
         np.array(car_high * n + target, dtype=_F32),
         dtype=_F32,
     )
+
+
+def state_vector(arena: Any, target: tuple[float, float] | None) -> np.ndarray:
+    """The game's global state (``state_space``): every car's (x, y, heading, alive) in agent
+    order, then the target's (x, y) when the game has one; float32."""
+    live = set(arena.live)
+    values: list[float] = []
+    for i in range(arena.n_cars):
+        values += [arena.x[i], arena.y[i], wrap_heading(arena.heading[i]), float(i in live)]
+    if target is not None:
+        values += list(target)
+    return np.array(values, dtype=_F32)
