@@ -1,12 +1,8 @@
 """Batched arenas: N independent games in one pymunk ``Space``, stepped as arrays.
 
-The arenas lie side by side on a grid, far enough apart that no car of one can touch a car
-of another (and each car's shape filter touches only the other side), in a spatial hash
-whose cells each hold one arena. Every step, the cars' velocities go in through
-``pymunk.batch`` (one numpy buffer, no copy), pymunk moves the kinematic bodies and finds
-the cars' contacts, and the contacts come out through ``pymunk.batch.get_space_arbiters``
-(collision persistence 1: the cached arbiters are exactly the pairs touching after this
-step) -- no Python callback per contact.
+pymunk's side (the arenas on a grid, velocities in and contacts out through
+``pymunk.batch``, no Python callback per contact) is ``twocars.grid``; the rules are
+``twocars.rules``, applied to every arena at once.
 
 The positions are mirrored in numpy: pymunk integrates a kinematic body as ``p + v dt``,
 and ``BatchGame`` applies the same float operations to the same numbers, so its arrays
@@ -24,9 +20,8 @@ angle addition with the half turns' Taylor series (no np.cos per step; they stay
 
 The game is the single env's: the same Eqs 19-20 steering with exact arc integration, the
 same observation kernel (``twocars.observation.relative`` with ``xp=ARRAY``, run once per
-step: its distances serve the rewards) and rewards (``twocars.rewards``), and the same
-order of events (capture, then the target, then the
-walls). The static geometry is tested as arrays, with Chipmunk's own rules on pymunk's own
+step: its distances serve the rewards), rewards (``twocars.rewards``) and rules. The static
+geometry is tested as arrays, with Chipmunk's own rules on pymunk's own
 numbers: a car leaves when its centre crosses the arena's boundary, which is when its
 sensor disc would touch the single arena's wall segments (offset outward by the car
 radius); an evader is on the target when the squared distance of the centres is below
@@ -43,49 +38,29 @@ chosen arenas (the vector env resets finished ones at the next step: Gymnasium's
 
 from __future__ import annotations
 
-import math
-import os
 from typing import Any
 
 import numpy as np
-import pymunk
 import pymunk.batch as pb
 
 from twocars import rules
-from twocars.arena import EVADER, PURSUER, _sensor
 from twocars.config import GameConfig, is_integer
+from twocars.grid import MEMORY_LIMIT, CarSpace, bytes_needed
 from twocars.observation import ARRAY, index, rate_bound, relative
 from twocars.outcomes import CAPTURED, TIME_OUT
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
 from twocars.series import half_turn, series
-from twocars.starts import Start, sample_poses, start_poses, validate_start, wrap_headings
-
-_VEL = pb.BodyFields.VELOCITY  # record: vx, vy
-_VEL_SPIN = pb.BodyFields.VELOCITY | pb.BodyFields.ANGULAR_VELOCITY  # record: vx, vy, w
-_PAIRS = pb.ArbiterFields.BODY_A_ID | pb.ArbiterFields.BODY_B_ID
-
+from twocars.starts import (
+    Start,
+    restart_rows,
+    sample_poses,
+    start_poses,
+    validate_poses,
+    validate_start,
+)
 
 _NONE = np.zeros(0, dtype=np.intp)
 _D, _TD, _EPS_DOT, _LOS_RATE = index("distance", "target_distance", "eps_dot", "los_rate")
-
-
-_BYTES_PER_CAR = 6000  # measured: 3.6-4.6 KB per car (pymunk's body and shape, the arrays)
-
-
-def _memory_limit() -> float:
-    try:
-        return 0.5 * os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):  # not a POSIX system: 8 GiB
-        return 8.0 * 2**30
-
-
-_MEMORY_LIMIT = _memory_limit()
-
-
-def _bytes_needed(config: GameConfig, n: int) -> float:
-    """A generous estimate of the memory of ``n`` arenas (the pairing arrays grow as P x E)."""
-    cars = config.n_pursuers + config.n_evaders
-    return n * (cars * _BYTES_PER_CAR + 64.0 * config.n_pursuers * config.n_evaders)
 
 
 class BatchGame:
@@ -97,72 +72,32 @@ class BatchGame:
     def __init__(
         self, config: GameConfig, n: int, *, pymunk_angles: bool = False, hash_count: float = 2.5
     ) -> None:
-        """``n`` arenas of ``config``. ``pymunk_angles``: also give pymunk the headings (as
-        angular velocities: its bodies' angles are then the headings, bit for bit). Off by
-        default: pymunk does nothing with them (a car's sensor is a disc about its centre,
-        so no contact depends on the angle), and they cost Chipmunk a sin and a cos per body
-        per step (its transform) besides the writes: 12% of the step at 4096 arenas,
-        measured. The game is the same either way (tested). ``hash_count``: pymunk's spatial
-        hash table size, per arena (cells are one arena spacing wide). For speed with many
-        arenas, call ``twocars.malloc.keep_freed_memory()`` once (process-wide)."""
+        """``n`` arenas of ``config``. ``pymunk_angles``: give pymunk the headings too (off:
+        a disc's contacts do not depend on its angle, which costs Chipmunk a sin and a cos
+        per body per step, 12% of the step at 4096 arenas, measured; the game is the same,
+        tested). ``hash_count``: pymunk's spatial hash size per arena. With many arenas,
+        call ``twocars.malloc.keep_freed_memory()`` once (process-wide)."""
         if config.realistic:
             raise ValueError("batched arenas play the ideal game: turn the realism options off")
         if not is_integer(n) or n < 1:
             raise ValueError(f"the number of arenas must be an integer >= 1, got {n!r}")
         n = int(n)
-        need = _bytes_needed(config, n)
-        if need > _MEMORY_LIMIT:
+        need = bytes_needed(config, n)
+        if need > MEMORY_LIMIT:
             raise ValueError(
                 f"{n} arenas of {config.n_pursuers} pursuers and {config.n_evaders} evaders "
-                f"need about {need / 2**30:.1f} GiB, more than {_MEMORY_LIMIT / 2**30:.1f} GiB "
+                f"need about {need / 2**30:.1f} GiB, more than {MEMORY_LIMIT / 2**30:.1f} GiB "
                 "(half this machine's memory): use fewer arenas"
             )
         self.config, self.n = config, n
         self.n_p, self.n_cars = config.n_pursuers, config.n_pursuers + config.n_evaders
         c, n_p = self.n_cars, self.n_p
-        self.speed = np.array([config.pursuer_speed] * n_p + [config.evader_speed] * (c - n_p))
-        self.max_turn = np.array(
-            [config.pursuer_turn_rate] * n_p + [config.evader_turn_rate] * (c - n_p)
-        )
+        speed, max_turn = rules.car_constants(config)
+        self.speed, self.max_turn = np.array(speed), np.array(max_turn)
+        self.grid = CarSpace(config, n, bool(pymunk_angles), hash_count)  # pymunk's side
+        self.space, self.offset, self._angles = self.grid.space, self.grid.offset, self.grid.angles
+        self._car_records = self.grid.records  # the velocities go straight into these
         x0, y0, x1, y1 = config.arena
-        gap = 6 * max(config.capture_radius, config.target_radius)
-        spacing = max(x1 - x0, y1 - y0) + 2 * gap
-        cols = math.ceil(math.sqrt(n))
-        k = np.arange(n)
-        # each arena in the middle of one hash cell
-        origin = np.stack([(k % cols) * spacing, (k // cols) * spacing], axis=1)
-        self.offset = origin + np.array([gap - x0, gap - y0])  # arena -> space frame, (n, 2)
-        space = pymunk.Space()
-        space.use_spatial_hash(spacing, max(1000, int(hash_count * n)))
-        space.collision_persistence = 1  # the cached arbiters are this step's contacts
-        self.bodies: list[pymunk.Body] = []
-        r = config.car_radius
-        for a in range(n):
-            ox, oy = self.offset[a]
-            for i in range(c):
-                kind = PURSUER if i < n_p else EVADER
-                body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-                body.position = (ox + x0 + 1.0, oy + y0 + 1.0)
-                space.add(body, _sensor(pymunk.Circle(body, r), kind))
-                self.bodies.append(body)
-        self.space = space
-        buf = pb.Buffer()
-        pb.get_space_bodies(space, pb.BodyFields.BODY_ID, buf)
-        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp).copy()  # also the static body's
-        where = {int(body_id): k for k, body_id in enumerate(ids)}
-        slots = np.array([where[b.id] for b in self.bodies])
-        if not np.array_equal(slots, np.arange(n * c)):
-            raise RuntimeError("pymunk lists bodies out of insertion order: unsupported")
-        # cars' records first, in insertion order; the static body's record is zero
-        self._angles = bool(pymunk_angles)
-        self._fields, width = (_VEL_SPIN, 3) if self._angles else (_VEL, 2)
-        self._records = np.zeros((len(ids), width))
-        self._car_records = self._records[: n * c].reshape(n, c, width)
-        self._set = pb.Buffer()
-        self._set.set_float_buf(self._records)
-        order = np.argsort(ids)  # body id -> flat car index (-1: the static body)
-        self._ids, self._car_of = ids[order], np.where(order < n * c, order, -1)
-        self._arbiters = pb.Buffer()
         self.x = np.zeros((n, c))
         self.y = np.zeros((n, c))
         self.heading = np.zeros((n, c))
@@ -213,15 +148,8 @@ class BatchGame:
         heading, which pymunk does not hold). A restarted arena's bodies reach its start (and
         its first move) at the next step."""
 
-        def read(fields: pb.BodyFields, width: int) -> np.ndarray:
-            # one field at a time: pymunk 7.3 and 7.4 pack position and angle in other orders
-            buf = pb.Buffer()
-            pb.get_space_bodies(self.space, fields, buf)
-            data = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, width)
-            return data[: self.n * self.n_cars].reshape(self.n, self.n_cars, width)
-
-        xy = read(pb.BodyFields.POSITION, 2)
-        angle = read(pb.BodyFields.ANGLE, 1)[..., 0] if self._angles else self.heading
+        xy = self.grid.read(pb.BodyFields.POSITION, 2)
+        angle = self.grid.read(pb.BodyFields.ANGLE, 1)[..., 0] if self._angles else self.heading
         return np.stack([xy[..., 0], xy[..., 1], angle], axis=-1)
 
     def reset(
@@ -233,20 +161,7 @@ class BatchGame:
         """Restart the arenas of ``mask`` (default all) from ``starts`` (one per restarted
         arena, each ``{agent: (x, y, heading)}``) or from the seeded bulk sampler
         (``twocars.starts.sample_poses``)."""
-        if mask is None:
-            mask = np.ones(self.n, dtype=bool)
-        else:
-            mask = np.asarray(mask)
-            binary = mask.dtype == bool or (
-                mask.dtype.kind in "iu" and ((mask == 0) | (mask == 1)).all()
-            )
-            if mask.shape != (self.n,) or not binary:
-                raise ValueError(
-                    f"the reset mask must be a bool array of shape ({self.n},), got "
-                    f"{mask.dtype} of shape {mask.shape}"
-                )
-            mask = mask.astype(bool)
-        which = np.flatnonzero(mask)
+        which = np.arange(self.n) if mask is None else restart_rows(mask, self.n)
         if starts is None:
             rng = rng if rng is not None else np.random.default_rng()
             self.reset_poses(sample_poses(self.config, rng, len(which)), which)
@@ -263,37 +178,10 @@ class BatchGame:
     def reset_poses(self, pose: np.ndarray, which: np.ndarray) -> None:
         """Restart arenas ``which`` (indices) with the cars at ``pose`` (k, cars, 3): x, y,
         heading in the arena frame."""
-        which = np.asarray(which, dtype=np.intp)
-        pose = np.asarray(pose, dtype=np.float64)
-        if which.ndim != 1 or pose.shape != (len(which), self.n_cars, 3):
-            raise ValueError(
-                f"reset_poses takes k arena indices and poses of shape (k, {self.n_cars}, 3), "
-                f"got indices of shape {which.shape} and poses of shape {pose.shape}"
-            )
+        which, pose = validate_poses(self.config, pose, which, self.n)
         if len(which) == 0:
             return
-        if which.min() < 0 or which.max() >= self.n:
-            raise ValueError(
-                f"arena indices must be in [0, {self.n}), got {which.min()}..{which.max()}"
-            )
-        if len(np.unique(which)) != len(which):
-            raise ValueError(f"arena indices to reset must be distinct, got {which.tolist()}")
-        if not np.isfinite(pose).all():
-            raise ValueError("reset poses must be finite")
-        x, y = pose[..., 0], pose[..., 1]
-        x0, y0, x1, y1 = self._bounds
-        inside = (x > x0) & (x < x1) & (y > y0) & (y < y1)
-        if not inside.all():
-            a, i = np.argwhere(~inside)[0]
-            raise ValueError(
-                f"reset pose of {self.config.agents[i]} in arena {which[a]}, "
-                f"{(float(x[a, i]), float(y[a, i]))}, is outside the arena {self.config.arena}"
-            )
-        given = pose[..., 2]
-        heading = wrap_headings(given)
-        if heading is not given:  # some headings were wrapped
-            pose = pose.copy()
-            pose[..., 2] = heading
+        x, y, heading = pose[..., 0], pose[..., 1], pose[..., 2]
         self.x[which], self.y[which], self.heading[which] = x, y, heading
         self._restarted[which] = True  # pymunk's bodies get there with the next step
         if not self._ready:
@@ -353,8 +241,7 @@ class BatchGame:
 
     def step_physics(self) -> None:
         """pymunk's part of a step alone: the records written and one ``space.step``."""
-        pb.set_space_bodies(self.space, self._fields, self._set)
-        self.space.step(self.config.dt)
+        self.grid.step(self.config.dt)
 
     # ---- one joint step of every arena --------------------------------------------------
     def step(self, steering: np.ndarray, max_cycles: int | None = None):
@@ -399,8 +286,7 @@ class BatchGame:
             rec[..., 2] = w
         if self._restarted.any():
             self._jump()
-        pb.set_space_bodies(self.space, self._fields, self._set)
-        self.space.step(dt)  # the physics: one space.step for every arena
+        self.grid.step(dt)  # the physics: one space.step for every arena
         # pymunk's kinematic integration, mirrored: p + v dt (angle + w dt)
         self._px += vx * dt
         self._py += vy * dt
@@ -478,16 +364,6 @@ class BatchGame:
         tx, ty = self.config.target
         return ARRAY.hypot(tx - x, ty - y)  # the kernel's own norm
 
-    def _contacts(self) -> np.ndarray:
-        """This step's car contacts from pymunk's arbiters, (evader, pursuer) pairs of flat car
-        indices (arena * cars + car)."""
-        buf = self._arbiters
-        buf.clear()
-        pb.get_space_arbiters(self.space, _PAIRS, buf)
-        ids = np.frombuffer(buf.int_buf(), dtype=np.uintp)
-        cars = self._car_of[np.searchsorted(self._ids, ids)].reshape(-1, 2)
-        return np.sort(cars, axis=1)[:, ::-1]  # the larger index first: the evader
-
     def _on_target(self, playing: np.ndarray) -> np.ndarray:
         """Flat indices of the playing evaders on their target after this step: Chipmunk's
         circle-circle test (squared distance of the centres below the squared sum of the
@@ -505,7 +381,7 @@ class BatchGame:
         x, y = self.x, self.y
         outside = np.flatnonzero((x < x0) | (x > x1) | (y < y0) | (y > y1))
         cars = rules.settle(
-            self.config, playing, self._contacts(), on_target, outside, rewards, outcome,
+            self.config, playing, self.grid.contacts(), on_target, outside, rewards, outcome,
             self._captures, self._reached,
         )  # fmt: skip
         caught = cars[outcome.reshape(-1)[cars] == CAPTURED]  # ascending, as the single env's

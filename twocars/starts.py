@@ -243,3 +243,54 @@ def start_poses(config: GameConfig, starts: list[Start]) -> np.ndarray:
     names = config.agents
     pose = np.array([[start[nm] for nm in names] for start in starts], dtype=np.float64)
     return pose.reshape(len(starts), len(names), 3)
+
+
+def restart_rows(mask: object, n: int) -> np.ndarray:
+    """The indices of the arenas a reset ``mask`` (bool, or 0/1, of shape (n,)) restarts."""
+    mask = np.asarray(mask)
+    binary = mask.dtype == bool or (mask.dtype.kind in "iu" and ((mask == 0) | (mask == 1)).all())
+    if mask.shape != (n,) or not binary:
+        raise ValueError(
+            f"the reset mask must be a bool array of shape ({n},), got {mask.dtype} of shape "
+            f"{mask.shape}"
+        )
+    return np.flatnonzero(mask.astype(bool))
+
+
+def validate_poses(
+    config: GameConfig, pose: object, which: object, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Restart poses for arenas ``which`` of ``n``, checked: (k,) distinct indices in [0, n)
+    and (k, cars, 3) finite poses inside the arena; the headings wrapped as
+    ``wrap_headings`` (the others kept bit for bit). Returns them as arrays."""
+    rows = np.asarray(which, dtype=np.intp)
+    poses = np.asarray(pose, dtype=np.float64)
+    cars = len(config.agents)
+    if rows.ndim != 1 or poses.shape != (len(rows), cars, 3):
+        raise ValueError(
+            f"reset_poses takes k arena indices and poses of shape (k, {cars}, 3), got "
+            f"indices of shape {rows.shape} and poses of shape {poses.shape}"
+        )
+    if len(rows) == 0:
+        return rows, poses
+    if rows.min() < 0 or rows.max() >= n:
+        raise ValueError(f"arena indices must be in [0, {n}), got {rows.min()}..{rows.max()}")
+    if len(np.unique(rows)) != len(rows):
+        raise ValueError(f"arena indices to reset must be distinct, got {rows.tolist()}")
+    if not np.isfinite(poses).all():
+        raise ValueError("reset poses must be finite")
+    x, y = poses[..., 0], poses[..., 1]
+    x0, y0, x1, y1 = config.arena
+    inside = (x > x0) & (x < x1) & (y > y0) & (y < y1)
+    if not inside.all():
+        a, i = np.argwhere(~inside)[0]
+        raise ValueError(
+            f"reset pose of {config.agents[i]} in arena {rows[a]}, "
+            f"{(float(x[a, i]), float(y[a, i]))}, is outside the arena {config.arena}"
+        )
+    given = poses[..., 2]
+    heading = wrap_headings(given)
+    if heading is not given:  # some headings were wrapped
+        poses = poses.copy()
+        poses[..., 2] = heading
+    return rows, poses
