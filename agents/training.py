@@ -119,6 +119,7 @@ def train_online(
             a.end_game()
         elapsed += time.perf_counter() - t0
         if evaluate is not None and evaluate_every and (game + 1) % evaluate_every == 0:
-            report.curve.append({"games": game + 1, **evaluate(agent)})
+            point = {"games": game + 1, "env_steps": report.env_steps, "wall_time_s": elapsed}
+            report.curve.append({**point, **evaluate(agent)})
     report.wall_time_s = elapsed
     return report

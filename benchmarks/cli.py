@@ -89,8 +89,15 @@ def parse(argv: list[str] | None, description: str | None = None) -> argparse.Na
         "--seeds", help=f"comma-separated distinct integers in [0, {MAX_SEED}], e.g. 0,1,2"
     )
     parser.add_argument("--budget", type=int, help="training games per learning run")
-    parser.add_argument("--out", help="results folder (default: results/<suite>)")
-    parser.add_argument("--resume", action="store_true", help="skip runs already finished in --out")
+    parser.add_argument(
+        "--out",
+        help="results folder (default: results/<suite>; an ad-hoc run: a dated folder)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="resume the suite that wrote --out (its plan.json), keeping its finished runs",
+    )
     parser.add_argument(
         "--executor", choices=["serial", "process", "ray"], help="(default: process)"
     )
@@ -114,6 +121,14 @@ def parse(argv: list[str] | None, description: str | None = None) -> argparse.Na
     args.scenario_names = _names(
         parser, "--scenarios", args.scenarios, available_scenarios(), "scenario", get_scenario
     )
+    adhoc = any(
+        x is not None for x in (args.agent_names, args.scenario_names, args.seed_list, args.budget)
+    )
+    if args.suite != "paper" and args.resume and adhoc and not args.out:
+        parser.error(
+            "--resume of an ad-hoc run needs the folder it wrote: --out FOLDER --resume "
+            "(the folder's plan gives the rest)"
+        )
     args.executor = args.executor or "process"
     return args
 

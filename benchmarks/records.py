@@ -189,3 +189,10 @@ def read_record(path: Path) -> dict[str, Any]:
     except OSError as err:
         raise RecordError(f"cannot be read ({err.strerror or err})") from None
     return validate_record(record)
+
+
+def figure(value: Any) -> float:
+    """A record's figure as a float: ``null`` (or anything not a number) is missing, NaN."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return float("nan")
+    return float(value)

@@ -1,19 +1,33 @@
-"""The sweep's report: a table over seeds (mean and 95% bootstrap interval), CSV, PNG plots."""
+"""The sweep's report: what produced it, the metrics' definitions, a table over seeds (mean and
+95% BCa bootstrap interval), the robustness tables, a CSV with the per-seed values, and PNG
+figures 1600 px wide (a colour and marker per agent, the same in every figure)."""
 
 from __future__ import annotations
 
 import csv
 import io
-import warnings
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from benchmarks.scenarios import get_scenario
+from benchmarks.figures import plot, save_figure
+from benchmarks.records import figure
 from benchmarks.stats import aggregate
-from twocars.io import write_bytes_atomic
+from twocars.io import write_bytes_atomic, write_json_atomic
+
+__all__ = [
+    "COLUMNS",
+    "csv_text",
+    "figure",
+    "markdown_table",
+    "metadata",
+    "robustness_table",
+    "save_figure",
+    "summarise_runs",
+    "write_report",
+]
 
 COLUMNS = (
     ("capture_rate", "capture rate", "{:.3f}"),
@@ -23,13 +37,6 @@ COLUMNS = (
     ("train_wall_time_s", "train time (s)", "{:.1f}"),
     ("env_steps", "env-steps", "{:.0f}"),
 )
-
-
-def figure(value: Any) -> float:
-    """A record's figure as a float: ``null`` (or anything not a number) is missing, NaN."""
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        return float("nan")
-    return float(value)
 
 
 def summarise_runs(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -44,12 +51,13 @@ def summarise_runs(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             failed[key] += 1
     rows = []
     for key in sorted(set(groups) | set(failed)):
-        runs = groups.get(key, [])
+        runs = sorted(groups.get(key, []), key=lambda r: r["spec"]["seed"])
         row: dict[str, Any] = {
             "scenario": key[0],
             "agent": key[1],
             "seeds": len(runs),
             "failed": failed[key],
+            "seed_list": [r["spec"]["seed"] for r in runs],
         }
         for metric, _, _ in COLUMNS:
             row[metric] = aggregate([figure(r["metrics"].get(metric)) for r in runs])
@@ -77,55 +85,224 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def robustness_labels(records: list[dict[str, Any]]) -> list[str]:
+    """The disturbances of ``records``, in a fixed order: the runner's (``DISTURBANCES``),
+    then any others sorted (the same columns whichever record comes first, on resume too)."""
+    from benchmarks.runner import DISTURBANCES
+
+    found = {d for r in records if r["status"] == "ok" for d in r.get("robustness") or {}}
+    return [d for d in DISTURBANCES if d in found] + sorted(found - set(DISTURBANCES))
+
+
+def robustness_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (scenario, agent) with robustness figures: the capture rate without ("none") and
+    under each disturbance (``robustness_labels``), aggregated over seeds."""
+    runs = [r for r in records if r["status"] == "ok" and r.get("robustness")]
+    labels = robustness_labels(runs)
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    for r in sorted(runs, key=lambda r: r["spec"]["seed"]):
+        groups[(r["spec"]["scenario"], r["spec"]["agent"])].append(r)
+    rows = []
+    for (scenario, agent), rs in sorted(groups.items()):
+        rates = {"none": aggregate([figure(x["metrics"].get("capture_rate")) for x in rs])}
+        for d in labels:
+            rates[d] = aggregate(
+                [figure(x["robustness"].get(d, {}).get("capture_rate")) for x in rs]
+            )
+        rows.append({"scenario": scenario, "agent": agent, "rates": rates})
+    return rows
+
+
 def robustness_table(records: list[dict[str, Any]]) -> str:
     """Capture rate per agent without and under each disturbance (mean over seeds)."""
-    runs = [r for r in records if r["status"] == "ok" and r.get("robustness")]
-    if not runs:
+    rows = robustness_rows(records)
+    if not rows:
         return ""
-    labels = list(runs[0]["robustness"])
-    by_agent: dict[str, list[dict[str, Any]]] = defaultdict(list)
-    for r in runs:
-        by_agent[r["spec"]["agent"]].append(r)
-    lines = ["| agent | none | " + " | ".join(labels) + " |", "|" + "---|" * (len(labels) + 2)]
-    for agent, rs in sorted(by_agent.items()):
-        rates = [[figure(x["metrics"].get("capture_rate")) for x in rs]]
-        rates += [
-            [figure(x["robustness"].get(d, {}).get("capture_rate")) for x in rs] for d in labels
-        ]
-        cells = [_cell({**aggregate(r), "n": 1}, "{:.3f}") for r in rates]  # means only
-        lines.append(f"| {agent} | " + " | ".join(cells) + " |")
+    labels = list(rows[0]["rates"])
+    lines = ["| agent | " + " | ".join(labels) + " |", "|" + "---|" * (len(labels) + 1)]
+    for row in rows:
+        cells = [_cell({**row["rates"][d], "n": 1}, "{:.3f}") for d in labels]  # means only
+        lines.append(f"| {row['agent']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def csv_text(rows: list[dict[str, Any]]) -> str:
+def _seed_values(values: list[float]) -> str:
+    return ";".join("" if not np.isfinite(v) else repr(float(v)) for v in values)
+
+
+def csv_text(rows: list[dict[str, Any]], records: list[dict[str, Any]] | None = None) -> str:
+    """One line per (scenario, agent): per metric the mean, the BCa interval (empty where
+    undefined) and the per-seed values (``;``-separated, in the order of ``seed_list``);
+    then the capture rate under each disturbance (``robustness_labels``' order)."""
+    robust = {(r["scenario"], r["agent"]): r["rates"] for r in robustness_rows(records or [])}
+    labels = robustness_labels(records or [])
     buffer = io.StringIO()
     writer = csv.writer(buffer)
-    header = ["scenario", "agent", "seeds", "failed"]
+    header = ["scenario", "agent", "seeds", "failed", "seed_list"]
     for m, _, _ in COLUMNS:
-        header += [m, f"{m}_ci_low", f"{m}_ci_high"]
+        header += [m, f"{m}_ci_low", f"{m}_ci_high", f"{m}_per_seed"]
+    for d in labels:
+        name = "capture_rate_" + d.replace(" ", "_")
+        header += [name, f"{name}_per_seed"]
     writer.writerow(header)
+
+    def num(v: float) -> str:
+        return repr(float(v)) if np.isfinite(v) else ""
+
     for row in rows:
         line = [row["scenario"], row["agent"], row["seeds"], row["failed"]]
+        line.append(";".join(map(str, row.get("seed_list", []))))
         for m, _, _ in COLUMNS:
-            line += [row[m]["mean"], row[m]["ci_low"], row[m]["ci_high"]]
+            agg = row[m]
+            line += [num(agg["mean"]), num(agg["ci_low"]), num(agg["ci_high"])]
+            line.append(_seed_values(agg.get("values", [])))
+        rates = robust.get((row["scenario"], row["agent"]), {})
+        for d in labels:
+            agg = rates.get(d)
+            line += ["", ""] if agg is None else [num(agg["mean"]), _seed_values(agg["values"])]
         writer.writerow(line)
     return buffer.getvalue()
 
 
-def write_report(out: Path, records: list[dict[str, Any]], title: str) -> str:
-    """Write report.md, summary.csv and the plots; returns the markdown table."""
+VERSIONED = ("twocars", "numpy", "pymunk", "torch", "stable-baselines3", "scipy", "matplotlib")
+"""The packages whose versions a report records."""
+
+
+def versions() -> dict[str, str]:
+    """The installed versions of ``VERSIONED`` ("not installed" for one missing)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    found = {}
+    for name in VERSIONED:
+        try:
+            found[name] = version(name)
+        except PackageNotFoundError:
+            found[name] = "not installed"
+    return found
+
+
+def metadata(
+    suite_name: str,
+    suite: Any,
+    runs: list[Any],
+    skipped: list[str],
+    command: str,
+    executor: str = "",
+    wall_time_s: float = float("nan"),
+) -> dict[str, Any]:
+    """What produced a report: the suite and its plan, the versions, the machine, the date
+    and the command line."""
+    import datetime
+    import os
+    import platform
+
+    agents = sorted({s.agent for s in runs})
+    scenarios = sorted({s.scenario for s in runs}, key=[s.scenario for s in runs].index)
+    return {
+        "suite": suite_name,
+        "agents": agents,
+        "scenarios": scenarios,
+        "seeds": list(suite.seeds),
+        "budget": suite.budget,
+        "n_eval": suite.n_eval,
+        "curve_every": suite.curve_every,
+        "curve_games": suite.curve_games,
+        "runs": len(runs),
+        "skipped": list(skipped),
+        "versions": versions(),
+        "machine": f"{os.cpu_count()} cores, {platform.machine()}, {platform.system()} "
+        f"{platform.release()}, Python {platform.python_version()}",
+        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "command": command,
+        "executor": executor,
+        "wall_time_s": wall_time_s,
+    }
+
+
+DEFINITIONS = (
+    "- **capture rate**: the fraction of the evaluation games (one per evaluation start, "
+    "per evader) that end with the evader captured.",
+    "- **escape rate**: the fraction that end with the evader escaped: it reached its target, "
+    "or every pursuer left the arena. Games that time out are neither.",
+    "- **capture time (s)**: the mean game time of the captures (simulated seconds).",
+    "- **time / optimal**: per captured start, the capture time over the scenario's reference "
+    "time (the optimal solver's minimum capture time from the same start against the "
+    "scenario's evader), averaged; 1 is optimal, `-` where the scenario has no reference.",
+    "- **train time (s)**: the wall-clock training time of a run (evaluations excluded).",
+    "- **env-steps**: the environment steps played in training.",
+)
+
+
+def _about(meta: dict[str, Any], rows: list[dict[str, Any]]) -> list[str]:
+    seeds = meta["seeds"]
+    n = len(seeds)
+    interval = (
+        f"Each figure is the mean over the run seeds ({n}: {', '.join(map(str, seeds))}); the "
+        "interval in brackets is the 95% BCa bootstrap interval (`scipy.stats.bootstrap`) "
+        "over the seeds, each seed's figure being itself a mean over the evaluation starts "
+        "(so the interval is over seeds, not seeds x starts). A fixed law against a fixed "
+        "law runs once (every seed would give the same record); where there is one value, "
+        "or all seeds agree, BCa is undefined and the value is shown alone."
+    )
+    if n < 10:
+        interval += (
+            f" With {n} seed{'s' if n != 1 else ''} the interval is a rough guide (3 seeds "
+            "give 10 distinct bootstrap means): the headline figures come from "
+            "`--suite full` (10 seeds)."
+        )
+    v = meta["versions"]
+    lines = [
+        "## What produced this report",
+        "",
+        f"- suite: **{meta['suite']}**; {meta['runs']} runs; command: `{meta['command']}`",
+        f"- agents: {', '.join(meta['agents'])}",
+        f"- scenarios: {', '.join(meta['scenarios'])}",
+        f"- seeds: {', '.join(map(str, seeds))}",
+        f"- training budget: {meta['budget']} games per learning run; learning curve: every "
+        f"{meta['curve_every']} games on the first {meta['curve_games']} evaluation starts",
+        f"- evaluation: {meta['n_eval']} starts per scenario (the same seeded set for every "
+        "agent and seed)",
+        "- versions: " + ", ".join(f"{k} {v[k]}" for k in v),
+        f"- machine: {meta['machine']}; executor: {meta['executor']}",
+        f"- date: {meta['date']}"
+        + (
+            f"; sweep wall time {meta['wall_time_s']:.1f} s (runs resumed are not counted)"
+            if np.isfinite(meta.get("wall_time_s", float("nan")))
+            else ""
+        ),
+        "",
+        interval,
+        "",
+        "## Metrics",
+        "",
+        *DEFINITIONS,
+        "",
+    ]
+    if meta["skipped"]:
+        lines += ["## Skipped combinations", ""] + [f"- {s}" for s in meta["skipped"]] + [""]
+    return lines
+
+
+def write_report(
+    out: Path, records: list[dict[str, Any]], title: str, meta: dict[str, Any] | None = None
+) -> str:
+    """Write report.md, summary.csv and the plots; returns the markdown table. ``meta``
+    (``metadata``): what produced the report, written at its head."""
     rows = summarise_runs(records)
     table = markdown_table(rows)
-    figures = plot(out, records, rows)
+    figures = plot(out, records, rows, title)
     failures = [r for r in records if r["status"] != "ok"]
     robust = {
         scenario: robustness_table([r for r in records if r["spec"]["scenario"] == scenario])
         for scenario in sorted({r["spec"]["scenario"] for r in records if r.get("robustness")})
     }
-    text = [
-        f"# {title}",
+    text = [f"# {title}", ""]
+    if meta is not None:
+        text += _about(meta, rows)
+    text += [
+        "## Results",
         "",
-        "Mean over seeds, with the 95% bootstrap interval in brackets.",
+        "Mean over seeds, with the 95% BCa bootstrap interval in brackets.",
         "",
         table,
     ]
@@ -144,137 +321,7 @@ def write_report(out: Path, records: list[dict[str, Any]], title: str) -> str:
         )
     text += [f"![{f}]({f})" for f in figures]
     write_bytes_atomic(out / "report.md", ("\n".join(text) + "\n").encode())
-    write_bytes_atomic(out / "summary.csv", csv_text(rows).encode())
+    write_bytes_atomic(out / "summary.csv", csv_text(rows, records).encode())
+    if meta is not None:
+        write_json_atomic(out / "metadata.json", meta)
     return table
-
-
-def plot(out: Path, records: list[dict[str, Any]], rows: list[dict[str, Any]]) -> list[str]:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    names: list[str] = []
-    ok = [r for r in records if r["status"] == "ok"]
-    scenarios = sorted({r["spec"]["scenario"] for r in ok})
-    if not scenarios:
-        return names
-    # learning curves
-    curves = [r for r in ok if r.get("training") and r["training"]["curve"]]
-    if curves:
-        fig, axes = plt.subplots(
-            1, len(scenarios), figsize=(4.5 * len(scenarios), 3.6), squeeze=False
-        )
-        for ax, scenario in zip(axes[0], scenarios, strict=True):
-            by_agent: dict[str, list[list[dict[str, Any]]]] = defaultdict(list)
-            for r in curves:
-                if r["spec"]["scenario"] == scenario:
-                    by_agent[r["spec"]["agent"]].append(r["training"]["curve"])
-            for agent, runs in sorted(by_agent.items()):
-                n = min(len(c) for c in runs)
-                games = [runs[0][i]["games"] for i in range(n)]
-                rates = np.array(
-                    [[figure(c[i].get("capture_rate")) for i in range(n)] for c in runs]
-                )
-                with warnings.catch_warnings():  # a point missing in every run stays NaN
-                    warnings.simplefilter("ignore", RuntimeWarning)
-                    ax.plot(games, np.nanmean(rates, 0), label=agent)
-                    if len(runs) > 1:
-                        low, high = np.nanmin(rates, 0), np.nanmax(rates, 0)
-                        ax.fill_between(games, low, high, alpha=0.2)
-            ax.set_title(scenario)
-            ax.set_xlabel("training games")
-            ax.set_ylabel("capture rate")
-            ax.set_ylim(-0.02, 1.02)
-            ax.legend(fontsize=7)
-        fig.tight_layout()
-        names.append(save_figure(fig, out / "learning_curves.png"))
-        plt.close(fig)
-    # capture rate and time ratio with intervals
-    for metric, label, name in (
-        ("capture_rate", "capture rate", "capture_rate.png"),
-        ("mean_time_ratio", "capture time / optimal", "time_ratio.png"),
-    ):
-        fig, axes = plt.subplots(
-            1, len(scenarios), figsize=(4.5 * len(scenarios), 3.6), squeeze=False
-        )
-        drawn = False
-        for ax, scenario in zip(axes[0], scenarios, strict=True):
-            sel = [
-                row
-                for row in rows
-                if row["scenario"] == scenario and np.isfinite(row[metric]["mean"])
-            ]
-            if not sel:
-                ax.set_visible(False)
-                continue
-            drawn = True
-            means = [row[metric]["mean"] for row in sel]
-            lo = [row[metric]["mean"] - row[metric]["ci_low"] for row in sel]
-            hi = [row[metric]["ci_high"] - row[metric]["mean"] for row in sel]
-            ax.bar(range(len(sel)), means, yerr=[lo, hi], capsize=3, color="tab:blue")
-            ax.set_xticks(
-                range(len(sel)), [row["agent"] for row in sel], rotation=45, ha="right", fontsize=7
-            )
-            ax.set_title(scenario)
-            ax.set_ylabel(label)
-            if metric == "mean_time_ratio":
-                ax.set_ylim(min(0.98, *means) - 0.01, max(means) + 0.02)
-        if drawn:
-            fig.tight_layout()
-            names.append(save_figure(fig, out / name))
-        plt.close(fig)
-    # trajectories from each scenario's test start
-    first_seed = min(x["spec"]["seed"] for x in ok)
-    tests = [r for r in ok if r.get("test_start") and r["spec"]["seed"] == first_seed]
-    shown = sorted({r["spec"]["scenario"] for r in tests})
-    if shown:
-        fig, axes = plt.subplots(1, len(shown), figsize=(6.5 * len(shown), 5.5), squeeze=False)
-        for ax, scenario in zip(axes[0], shown, strict=True):
-            _draw_test_start(ax, scenario, [r for r in tests if r["spec"]["scenario"] == scenario])
-        fig.tight_layout()
-        names.append(save_figure(fig, out / "trajectories.png"))
-        plt.close(fig)
-    return names
-
-
-def _draw_test_start(ax: Any, scenario_name: str, tests: list[dict[str, Any]]) -> None:
-    """The paths of ``tests`` (records of one scenario) from its test start: each pursuer's,
-    the evader's (one line when it follows the same path in every game, else each game's in
-    its pursuer's colour), and the arena and target of the scenario's game."""
-    try:
-        scenario: Any = get_scenario(scenario_name)
-        cfg, opponent = scenario.config(), scenario.opponent
-    except ValueError:  # a plug-in no longer importable: its paths only
-        scenario, cfg, opponent = None, None, "scenario unavailable"
-    evaders = [np.array(r["test_start"]["paths"]["evader_0"]) for r in tests]
-    longest = max(evaders, key=len)
-    same = all(np.allclose(e, longest[: len(e)]) for e in evaders)
-    if same:
-        ax.plot(longest[:, 0], longest[:, 1], "k--", label=f"evader ({opponent})")
-    for r, e in zip(tests, evaders, strict=True):
-        p = np.array(r["test_start"]["paths"]["pursuer_0"])
-        time_s = figure(r["test_start"]["time"])
-        label = f"{r['spec']['agent']}: {r['test_start']['outcome']} {time_s:.2f} s"
-        line = ax.plot(p[:, 0], p[:, 1], label=label)[0]
-        if not same:
-            ax.plot(e[:, 0], e[:, 1], "--", color=line.get_color(), linewidth=0.8)
-    if not same:
-        ax.plot([], [], "k--", linewidth=0.8, label=f"evader ({opponent}), dashed")
-    if cfg is not None:
-        x0, y0, x1, y1 = cfg.arena
-        if cfg.target is not None:
-            ax.plot(*cfg.target, "go", markersize=10, label="target")
-        ax.plot([x0, x1, x1, x0, x0], [y0, y0, y1, y1, y0], color="0.4")
-    ax.set_aspect("equal")
-    test_start = scenario.test_start if scenario is not None else "test"
-    ax.set_title(f"{scenario_name}: from the {test_start!r} start")
-    ax.legend(fontsize=7, loc="lower right")
-
-
-def save_figure(fig: Any, path: Path, dpi: int = 100) -> str:
-    """Write a matplotlib figure as a PNG, atomically; returns the file's name."""
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=dpi)
-    write_bytes_atomic(path, buffer.getvalue())
-    return path.name

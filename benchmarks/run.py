@@ -6,14 +6,18 @@ scenario's fixed seeded starts, with a report over seeds.
     python -m benchmarks.run --suite paper         # the reproduction of the paper
     python -m benchmarks.run --list                # the planned runs, then exit
     python -m benchmarks.run --agents facl,pn --scenarios paper_1v1 --seeds 0,1 --budget 300
-    python -m benchmarks.run --resume              # skip the runs already finished in --out
+    python -m benchmarks.run --suite full          # 10 seeds: the headline figures
+    python -m benchmarks.run --out results/quick --resume   # resume the suite that wrote it
     python -m benchmarks.run --scenarios mymodule:my_scenario --agents pn,facl   # a plug-in
 
 The suites run every registered scenario (``benchmarks.scenarios``: the built-in ones, those
 registered and the ``twocars.scenarios`` entry points) with every registered agent that
 declares the scenario's side in its ``benchmark_roles`` (``agents.base.Agent``).
 
-One JSON record per run under ``<out>/runs`` (strict JSON, written atomically); a crashed run
+A suite writes to ``results/<suite>``; an ad-hoc run (``--agents``, ``--scenarios``,
+``--seeds`` or ``--budget`` given) to a dated folder of its own (or ``--out``), so it never
+replaces a suite's results. Each folder keeps its plan (``plan.json``): ``--resume`` resumes
+the suite that wrote it. One JSON record per run under ``<out>/runs`` (strict JSON, written atomically); a crashed run
 is recorded as failed and the sweep goes on. ``--resume`` keeps the valid finished records of
 the same runs (what they compute, wherever the folder is); the shared start sets under
 ``<out>/starts`` are checked before use. ``--suite paper`` honours ``--budget`` and one seed.
@@ -24,44 +28,66 @@ is killed), ``serial`` one process, ``ray`` Ray tasks (``pip install 'twocars[ra
 
 from __future__ import annotations
 
+import json
+import shlex
+import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from benchmarks.cli import MAX_SEED, parse
-from benchmarks.report import write_report
+from benchmarks.report import metadata, write_report
 from benchmarks.suites import SUITES, Suite, plan
 from benchmarks.sweep import die_with_parent, finished, sweep
+from twocars.io import write_json_atomic
 from twocars.malloc import keep_freed_memory
 
 __all__ = ["MAX_SEED", "SUITES", "Suite", "die_with_parent", "finished", "main", "plan", "sweep"]
 
 
+PLAN = "plan.json"
+"""The file of a results folder naming the suite that wrote it and its plan (what
+``--resume`` resumes)."""
+
+
+def _out_folder(args: Any) -> Path:
+    """Where the run writes: ``--out``; else ``results/<suite>`` for a suite as defined, and
+    a dated folder of its own for an ad-hoc run (a suite changed by ``--agents``,
+    ``--scenarios``, ``--seeds`` or ``--budget``), which so never replaces a suite's results."""
+    if args.out:
+        return Path(args.out)
+    if not args.adhoc:
+        return Path(f"results/{args.suite}")
+    return Path(f"results/{args.suite}-adhoc-{time.strftime('%Y%m%d-%H%M%S')}")
+
+
+def read_plan(out: Path) -> dict[str, Any] | None:
+    """The plan a sweep wrote in ``out`` (None: none there, or unreadable)."""
+    try:
+        plan_data = json.loads((out / PLAN).read_text())
+        Suite.from_dict(plan_data["suite_plan"])
+        return plan_data if isinstance(plan_data.get("suite"), str) else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]:
+    command = "python -m benchmarks.run " + shlex.join(sys.argv[1:] if argv is None else argv)
     args = parse(argv, __doc__)
     keep_freed_memory()  # batched arenas' temporaries reuse memory (process-wide: opt-in)
-    out = Path(args.out or f"results/{args.suite}")
+    args.adhoc = any(
+        x is not None for x in (args.agent_names, args.scenario_names, args.seed_list, args.budget)
+    )
+    out = _out_folder(args)
     suite = SUITES[args.suite]
     if suite is None:
-        from benchmarks import paper
-
-        seed = args.seed_list[0] if args.seed_list else 0
-        games = "1100 games" if args.budget is None else f"{args.budget} games"
-        if args.list:
-            print(
-                f"paper: train facl and facl_improved ({games} each, seed {seed}), "
-                "evaluate 7 controllers on 500 capturable starts"
-            )
-            return []
-        results = paper.run(
-            out,
-            train_seed=1 + seed,
-            agent_seed=seed,
-            games=args.budget,
-            progress=not args.no_progress,
-        )
-        print((out / "report.md").read_text())
-        return results
+        return _paper(args, out)
+    name = args.suite
+    previous = read_plan(out) if args.resume else None
+    if previous is not None:  # resume the suite that wrote the folder
+        name, suite = previous["suite"], Suite.from_dict(previous["suite_plan"])
+        args.adhoc = args.adhoc or previous.get("adhoc", False)
     suite = replace(
         suite,
         agents=args.agent_names or suite.agents,
@@ -75,15 +101,65 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
             print(f"{spec.run_id}  budget={spec.budget} eval={spec.n_eval}")
         for s in skipped:
             print(f"skipped: {s}")
-        print(f"{len(runs)} runs")
+        print(f"{len(runs)} runs, {len(skipped)} combinations skipped (suite {name}, {out})")
         return []
+    out.mkdir(parents=True, exist_ok=True)
+    plan_data = {
+        "suite": name,
+        "adhoc": args.adhoc,
+        "suite_plan": suite.to_dict(),
+        "command": command,
+        "runs": [spec.run_id for spec in runs],
+        "skipped": skipped,
+    }
+    write_json_atomic(out / PLAN, plan_data)
+    resume_command = f"python -m benchmarks.run --out {shlex.quote(str(out))} --resume"
+    t0 = time.perf_counter()
     records = sweep(
-        runs, out, args.resume, args.executor, args.workers, args.address, not args.no_progress
+        runs,
+        out,
+        args.resume,
+        args.executor,
+        args.workers,
+        args.address,
+        not args.no_progress,
+        resume_command,
     )
-    table = write_report(out, records, f"twocars benchmark: suite {args.suite}")
+    meta = metadata(
+        name if not args.adhoc else f"{name} (ad hoc)",
+        suite,
+        runs,
+        skipped,
+        command,
+        args.executor,
+        time.perf_counter() - t0,
+    )
+    table = write_report(out, records, f"twocars benchmark: suite {meta['suite']}", meta)
     print(table)
     print(f"report: {out / 'report.md'}")
     return records
+
+
+def _paper(args: Any, out: Path) -> list[dict[str, Any]] | dict[str, Any]:
+    from benchmarks import paper
+
+    seed = args.seed_list[0] if args.seed_list else 0
+    games = "1100 games" if args.budget is None else f"{args.budget} games"
+    if args.list:
+        print(
+            f"paper: train facl and facl_improved ({games} each, seed {seed}), "
+            "evaluate 7 controllers on 500 capturable starts"
+        )
+        return []
+    results = paper.run(
+        out,
+        train_seed=1 + seed,
+        agent_seed=seed,
+        games=args.budget,
+        progress=not args.no_progress,
+    )
+    print((out / "report.md").read_text())
+    return results
 
 
 if __name__ == "__main__":

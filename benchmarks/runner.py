@@ -223,7 +223,12 @@ def self_play(
             report.env_steps += step.env_steps
             report.wall_time_s += step.wall_time_s
             if spec.curve_every and who is co_agent:  # both sides have a policy by now
-                report.curve.append({"games": report.games, **curve(agent)})
+                point = {
+                    "games": report.games,
+                    "env_steps": report.env_steps,
+                    "wall_time_s": report.wall_time_s,
+                }
+                report.curve.append({**point, **curve(agent)})
     return report
 
 

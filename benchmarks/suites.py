@@ -6,8 +6,9 @@ skipped, with the reason (``benchmarks.runner.compatible``)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from itertools import product
+from typing import Any
 
 from agents.registry import agent_class, benchmarked
 from benchmarks.runner import RunSpec, compatible
@@ -26,10 +27,28 @@ class Suite:
     curve_every: int
     curve_games: int
 
+    def to_dict(self) -> dict[str, Any]:
+        """The suite as JSON (a folder's ``plan.json``)."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Suite:
+        """The suite of ``to_dict``; ``ValueError`` if ``data`` is not one."""
+        try:
+            return cls(
+                agents=None if data["agents"] is None else tuple(map(str, data["agents"])),
+                scenarios=None if data["scenarios"] is None else tuple(map(str, data["scenarios"])),
+                seeds=tuple(int(s) for s in data["seeds"]),
+                **{k: int(data[k]) for k in ("budget", "n_eval", "curve_every", "curve_games")},
+            )
+        except (KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"not a suite: {err!r}") from None
+
 
 SUITES: dict[str, Suite | None] = {
     "quick": Suite(None, None, (0,), 40, 30, 20, 15),
     "default": Suite(None, None, (0, 1, 2), 1100, 200, 110, 50),
+    "full": Suite(None, None, tuple(range(10)), 1100, 200, 110, 50),  # the headline figures
     "paper": None,  # benchmarks.paper: its own pipeline and report
 }
 

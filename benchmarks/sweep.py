@@ -59,8 +59,10 @@ def sweep(
     workers: int | None,
     address: str | None,
     progress: bool,
+    resume_command: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Execute the runs not yet finished, writing each record as it completes."""
+    """Execute the runs not yet finished, writing each record as it completes; interrupted,
+    it says how to resume (``resume_command``)."""
     folder = out / "runs"
     folder.mkdir(parents=True, exist_ok=True)
     done: dict[str, dict[str, Any]] = {}
@@ -95,8 +97,10 @@ def sweep(
             bar.update()
     except KeyboardInterrupt:
         bar.close()
+        how = resume_command or f"python -m benchmarks.run --out {out} --resume"
         print(
-            f"\ninterrupted: {len(records)} finished runs are kept in {folder}; rerun with --resume",
+            f"\ninterrupted: {len(records)} finished runs are kept in {folder}; resume with:\n"
+            f"    {how}",
             file=sys.stderr,
         )
         raise

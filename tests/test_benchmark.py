@@ -9,6 +9,7 @@ import os
 import re
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -110,13 +111,13 @@ def test_list_prints_the_plan(capsys):
 
 def test_quick_sweep_writes_records_and_report_and_resumes(tmp_path, capsys):
     args = ["--suite", "quick", "--agents", "facl,pn", "--scenarios", "paper_1v1,pursuit_2v1",
-            "--budget", "12", "--out", str(tmp_path), "--executor", "serial", "--no-progress"]  # fmt: skip
+            "--budget", "20", "--out", str(tmp_path), "--executor", "serial", "--no-progress"]  # fmt: skip
     records = bench.main(args)
     assert {r["status"] for r in records} == {"ok"} and len(records) == 4
     saved = sorted(p.name for p in (tmp_path / "runs").glob("*.json"))
     assert saved == sorted(f"{r['run_id']}.json" for r in records)
     facl = json.loads((tmp_path / "runs" / "facl__paper_1v1__seed0.json").read_text())
-    assert facl["metrics"]["env_steps"] > 0 and facl["training"]["games"] == 12
+    assert facl["metrics"]["env_steps"] > 0 and facl["training"]["games"] == 20
     assert 0.0 <= facl["metrics"]["capture_rate"] <= 1.0
     assert set(facl["robustness"]) == {
         "camera noise",
@@ -128,6 +129,13 @@ def test_quick_sweep_writes_records_and_report_and_resumes(tmp_path, capsys):
     assert "## Robustness" in (tmp_path / "report.md").read_text()
     assert (tmp_path / "report.md").exists() and (tmp_path / "summary.csv").exists()
     assert (tmp_path / "capture_rate.png").exists()
+    from benchmarks.figures import agent_style
+
+    for name in ("learning_curves", "learning_curves_time", "capture_rate", "time_ratio",
+                 "trajectories"):  # fmt: skip
+        width, height = struct.unpack(">II", (tmp_path / f"{name}.png").read_bytes()[16:24])
+        assert width <= 1700 and height <= 1700, (name, width, height)
+    assert agent_style("facl") != agent_style("pn")
     assert "| paper_1v1 | pn |" in capsys.readouterr().out
     again = bench.main([*args, "--resume"])
     assert [r["wall_time_s"] for r in again] == [r["wall_time_s"] for r in records]  # not re-run

@@ -1,4 +1,4 @@
-"""The aggregation over seeds, against hand computations."""
+"""The aggregation over seeds: BCa intervals against known cases and the undefined ones."""
 
 from __future__ import annotations
 
@@ -15,30 +15,38 @@ def test_mean_ignores_non_finite():
     assert math.isnan(mean([]))
 
 
-def test_bootstrap_degenerate_cases():
-    assert bootstrap_ci([4.0]) == (4.0, 4.0)
-    assert bootstrap_ci([2.0, 2.0, 2.0]) == (2.0, 2.0)
-    lo, hi = bootstrap_ci([])
+@pytest.mark.parametrize("values", [[4.0], [2.0, 2.0, 2.0], [], [float("nan"), 1.0]])
+def test_bca_is_undefined_for_one_value_or_all_equal(values):
+    lo, hi = bootstrap_ci(values)
     assert math.isnan(lo) and math.isnan(hi)
 
 
-def test_bootstrap_two_values_by_hand():
-    # resampled means of [0, 1] take 0, 0.5, 1 with probabilities 1/4, 1/2, 1/4
-    lo, hi = bootstrap_ci([0.0, 1.0], resamples=20000)
-    assert (lo, hi) == (0.0, 1.0)
-    lo, hi = bootstrap_ci([0.0, 1.0], level=0.4, resamples=20000)
-    assert lo == hi == 0.5
+def test_bca_two_values_span_them():
+    # resampled means of [0, 1] are 0, 0.5, 1: the 95% interval is the whole range
+    assert bootstrap_ci([0.0, 1.0]) == (0.0, 1.0)
 
 
-def test_bootstrap_is_seeded_and_brackets_the_mean():
-    values = list(np.random.default_rng(1).normal(10, 2, 30))
+def test_bca_matches_the_normal_interval_on_a_large_symmetric_sample():
+    values = list(np.random.default_rng(1).normal(10, 2, 200))
     a, b = bootstrap_ci(values), bootstrap_ci(values)
-    assert a == b and a[0] < np.mean(values) < a[1]
-    # the interval is about mean +- 1.96 sd / sqrt(n)
-    half = 1.96 * np.std(values) / math.sqrt(30)
-    assert (a[1] - a[0]) / 2 == pytest.approx(half, rel=0.2)
+    assert a == b and a[0] < np.mean(values) < a[1]  # seeded
+    half = 1.96 * np.std(values, ddof=1) / math.sqrt(200)
+    assert a[0] == pytest.approx(np.mean(values) - half, abs=0.05 * half + 0.02)
+    assert a[1] == pytest.approx(np.mean(values) + half, abs=0.05 * half + 0.02)
 
 
-def test_aggregate_counts_finite_values():
+def test_bca_corrects_for_skew():
+    # a right-skewed sample: BCa shifts the interval right of the percentile one
+    values = np.random.default_rng(3).exponential(1.0, 40)
+    rng = np.random.default_rng(0)
+    means = values[rng.integers(0, 40, (20000, 40))].mean(axis=1)
+    p_lo, p_hi = np.quantile(means, [0.025, 0.975])
+    lo, hi = bootstrap_ci(list(values))
+    assert lo > p_lo and hi > p_hi
+
+
+def test_aggregate_keeps_the_per_seed_values():
     out = aggregate([1.0, 3.0, float("nan")])
     assert out["mean"] == 2.0 and out["n"] == 2
+    assert out["values"][:2] == [1.0, 3.0] and math.isnan(out["values"][2])
+    assert out["ci_low"] <= 2.0 <= out["ci_high"]

@@ -1,0 +1,156 @@
+"""The benchmark's reports: what produced them, their folders, resume of any suite, the CSV's
+per-seed values and robustness columns, the figures' sizes and colours."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import shutil
+import struct
+from pathlib import Path
+
+import pytest
+
+from agents.registry import available
+from benchmarks import run as bench
+from benchmarks.figures import agent_style
+from benchmarks.report import csv_text, robustness_table, summarise_runs
+
+FIXED = ["--suite", "quick", "--agents", "pn,pure_pursuit,optimal", "--scenarios", "classic_1v1,pursuit_2v1",
+         "--executor", "serial", "--no-progress"]  # fmt: skip
+"""Four cheap runs (fixed laws against the scripted side), an ad-hoc run of the quick suite."""
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory) -> tuple[Path, list[dict]]:
+    out = tmp_path_factory.mktemp("reports") / "out"
+    return out, bench.main([*FIXED, "--out", str(out)])
+
+
+def _png_size(path: Path) -> tuple[int, int]:
+    width, height = struct.unpack(">II", path.read_bytes()[16:24])
+    return width, height
+
+
+def test_the_report_says_what_produced_it_and_defines_its_metrics(swept):
+    out, _ = swept
+    report = (out / "report.md").read_text()
+    for text in (
+        "suite: **quick (ad hoc)**",
+        "agents: pn, pure_pursuit",  # optimal: skipped in both
+        "scenarios: classic_1v1, pursuit_2v1",
+        "seeds: 0",
+        "training budget: 40 games",
+        "evaluation: 30 starts",
+        "twocars ",
+        "numpy ",
+        "pymunk ",
+        "torch ",
+        "stable-baselines3 ",
+        "cores",
+        "date: 20",
+        "command: `python -m benchmarks.run --suite quick --agents pn,pure_pursuit,optimal",
+        "- optimal x classic_1v1: ",
+        "BCa bootstrap interval",
+        "over seeds, not seeds x starts",
+        "`--suite full` (10 seeds)",
+        "**escape rate**",
+        "**time / optimal**",
+        "optimal solver",
+        "## Skipped combinations",
+    ):
+        assert text in report, text
+    meta = json.loads((out / "metadata.json").read_text())
+    assert meta["suite"] == "quick (ad hoc)" and meta["seeds"] == [0] and meta["n_eval"] == 30
+    assert all(": " in s for s in meta["skipped"])  # each with its reason
+
+
+def test_an_ad_hoc_run_writes_its_own_folder_not_the_suites(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    bench.main([*FIXED[:4], "--scenarios", "classic_1v1", *FIXED[6:]])
+    folders = [p.name for p in (tmp_path / "results").iterdir()]
+    assert len(folders) == 1 and folders[0].startswith("quick-adhoc-"), folders
+    assert not (tmp_path / "results" / "quick").exists()
+    assert (tmp_path / "results" / folders[0] / "report.md").exists()
+
+
+def test_resume_of_an_ad_hoc_run_needs_its_folder(capsys):
+    with pytest.raises(SystemExit) as exit_info:
+        bench.main([*FIXED, "--resume"])
+    assert exit_info.value.code == 2
+    assert "--out FOLDER --resume" in capsys.readouterr().err
+
+
+def test_resume_resumes_the_suite_that_wrote_the_folder(swept, tmp_path):
+    out, records = swept
+    shutil.copytree(out, tmp_path / "out")
+    plan = json.loads((tmp_path / "out" / "plan.json").read_text())
+    assert plan["suite"] == "quick" and plan["suite_plan"]["n_eval"] == 30
+    # no --suite (the default's would be 200 starts and 3 seeds): the folder's plan is resumed
+    again = bench.main(["--out", str(tmp_path / "out"), "--resume", "--executor", "serial",
+                        "--no-progress"])  # fmt: skip
+    assert [r["wall_time_s"] for r in again] == [r["wall_time_s"] for r in records]  # kept
+    assert all(r["spec"]["n_eval"] == 30 for r in again)
+    assert "suite: **quick (ad hoc)**" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_the_interrupt_message_gives_the_exact_resume_command(tmp_path, monkeypatch, capsys):
+    from benchmarks import sweep
+
+    def interrupted(*_args, **_kwargs):
+        raise KeyboardInterrupt
+        yield  # a generator, as _map is
+
+    monkeypatch.setattr(sweep, "_map", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        bench.main([*FIXED, "--out", str(tmp_path / "my run")])
+    err = capsys.readouterr().err
+    assert f"python -m benchmarks.run --out '{tmp_path / 'my run'}' --resume" in err
+
+
+def _record(agent: str, seed: int, rate: float, robustness: dict) -> dict:
+    spec = {"agent": agent, "scenario": "paper_1v1", "seed": seed}
+    metrics = {"capture_rate": rate, "escape_rate": 1 - rate, "mean_capture_time": 4.0,
+               "mean_time_ratio": None, "train_wall_time_s": 1.0, "env_steps": 100}  # fmt: skip
+    return {"spec": spec, "status": "ok", "metrics": metrics, "robustness": robustness}
+
+
+def test_csv_has_per_seed_values_and_robustness_columns_in_a_fixed_order():
+    lag, noise = {"capture_rate": 0.5}, {"capture_rate": 0.25}
+    records = [  # the first record lacks a disturbance, the second has them in another order
+        _record("facl", 1, 0.75, {"actuator lag": lag}),
+        _record("facl", 0, 0.5, {"actuator lag": lag, "camera noise": noise}),
+        _record("pn", 0, 1.0, {"camera noise": noise, "actuator lag": lag}),
+    ]
+    for order in (records, records[::-1]):
+        rows = list(csv.DictReader(io.StringIO(csv_text(summarise_runs(order), order))))
+        header = list(rows[0])
+        assert header.index("capture_rate_camera_noise") < header.index(
+            "capture_rate_actuator_lag"
+        )  # the runner's order, whichever record comes first
+        facl = rows[0]
+        assert facl["seed_list"] == "0;1" and facl["capture_rate_per_seed"] == "0.5;0.75"
+        assert facl["capture_rate_camera_noise_per_seed"] == "0.25;"  # seed 1: missing
+        assert facl["capture_rate_ci_low"] == "0.5"  # two values: BCa spans them
+        assert rows[1]["capture_rate_ci_low"] == ""  # one value: no interval
+        table = robustness_table(order)
+        assert table.splitlines()[0] == "| agent | none | camera noise | actuator lag |"
+
+
+def test_figures_read_at_page_width(swept):
+    out, _ = swept
+    pngs = sorted(out.glob("*.png"))
+    assert "capture_rate.png" in {p.name for p in pngs}  # the others: test_benchmark's sweep
+    for png in pngs:
+        width, height = _png_size(png)
+        assert width <= 1700 and height <= 1700, (png.name, width, height)
+    assert "![capture_rate.png](capture_rate.png)" in (out / "report.md").read_text()
+
+
+def test_each_agent_keeps_one_colour_and_marker():
+    styles = {a: agent_style(a) for a in available()}
+    assert len({c for c, _ in styles.values()}) == len(styles)  # distinct colours
+    assert len({m for _, m in styles.values()}) == len(styles)  # and markers
+    assert all(agent_style(a) == s for a, s in styles.items())  # the same every time
+    assert agent_style("mymodule:MyAgent") == agent_style("mymodule:MyAgent")  # plug-ins too
