@@ -161,8 +161,8 @@ def test_both_ways_of_playing_give_the_same_record_type():
         assert type(one["steps"]) is type(many["steps"]) is int
 
 
-def test_no_module_of_the_agents_or_the_benchmark_is_over_400_lines():
-    for package in ("agents", "baselines", "benchmarks"):
+def test_no_module_is_over_400_lines():
+    for package in ("twocars", "agents", "baselines", "benchmarks"):
         for path in (ROOT / package).glob("*.py"):
             n = len(path.read_text().splitlines())
             assert n <= 400, f"{package}/{path.name} has {n} lines"
