@@ -7,9 +7,21 @@ step, with phi the normalised firing strengths of x(k)::
     u(k)    = sum_l phi_l chi_l                (Eq. 8)        the actor's output
     u'(k)   = u(k) + n,  n ~ N(0, sigma)                      exploration; clipped to [-1, 1]
     V(k)    = sum_l phi_l zeta_l                (Eq. 9)        the critic's prediction
-    Delta   = r(k+1) + gamma V(k+1) - V(k)      (Eq. 14)       V(k+1) = 0 when the game ends
+    Delta   = r(k+1) + gamma V(k+1) - V(k)      (Eq. 14)       V(k+1) at x(k+1) on every step
     zeta_l += alpha Delta phi_l                 (Eqs 15-16)
     chi_l  += beta Delta (u'(k) - u(k)) / sigma phi_l   (Eqs 17-18)
+
+Terminal handling (``terminal``): Algorithm 1 has no terminal case, so V(k+1) is the
+critic's value at x(k+1) on every step, the game's last included (``"bootstrap"``, the
+default). ``"zero"`` sets V(k+1) = 0 when the game ends (the usual episodic target; Eq. 45's
+rewards are never negative, so it makes capturing worth less than continuing).
+
+Sigma (``sigma``, the exploration noise's standard deviation) is not given by the paper. The
+defaults, sigma = 1.0 and ``terminal="bootstrap"``, were chosen from the sensitivity table of
+``python -m benchmarks.paper --sensitivity`` (sigma in 0.1-2 x both terminal handlings, 10
+seeds each; README, "Reproducing the paper"): with sigma = 0.2 and V(k+1) = 0 at game ends
+(the former defaults) the centre consequent chi[ZE,ZE], which steers the test start, drifts
+to either sign and the test-start capture point splits over seeds.
 
 Schedule (Section 7): ``critic_games`` games training the critic only, then ``games`` games
 with both. The faithful pursuer (``FACL``) keeps the paper's inputs (eps, eps_dot), spans
@@ -58,6 +70,8 @@ TABLE_4 = np.array(
 """The paper's consequents after learning (for comparison only)."""
 
 INITIAL_TABLES = ("table3", "table3_reversed", "zeros", "seek")
+TERMINALS = ("bootstrap", "zero")
+"""V(k+1) at a game's end: the critic's value at x(k+1) (Algorithm 1 as written), or 0."""
 
 
 @dataclass(frozen=True)
@@ -76,8 +90,12 @@ class FACLParams:
     """Actor learning rate (Eq. 17)."""
     gamma: float = 0.95
     """Forgetting factor (Eq. 14)."""
-    sigma: float = 0.2
-    """Exploration noise's standard deviation (not given by the paper: chosen here)."""
+    sigma: float = 1.0
+    """Exploration noise's standard deviation (not given by the paper: chosen from the
+    sensitivity table, see the module docstring)."""
+    terminal: str = "bootstrap"
+    """V(k+1) at a game's last step (Eq. 14): 'bootstrap' (the critic's value at x(k+1),
+    as Algorithm 1 is written) or 'zero' (V(k+1) = 0 when the game ends)."""
     critic_games: int = 100
     """Games at the start of training in which only the critic learns."""
     games: int = 1000
@@ -104,6 +122,8 @@ class FACLParams:
             raise ValueError("n_sets >= 2, critic_games >= 0 and games >= 0 are required")
         if self.reward not in ("eq45", "env"):
             raise ValueError(f"reward must be 'eq45' or 'env', got {self.reward!r}")
+        if self.terminal not in TERMINALS:
+            raise ValueError(f"terminal must be one of {TERMINALS}, got {self.terminal!r}")
         if self.initial not in INITIAL_TABLES:
             raise ValueError(f"initial must be one of {INITIAL_TABLES}, got {self.initial!r}")
         if self.initial.startswith("table3") and (len(self.inputs) != 2 or self.n_sets != 5):
@@ -137,6 +157,8 @@ class FACL(Agent):
         "spans": ((-2.0, 2.0), (-math.pi, math.pi)),
         "reward": "env",
         "initial": "seek",
+        "sigma": 0.2,  # the learning evader keeps the settings it was measured with
+        "terminal": "zero",
     }
 
     def __init__(
@@ -256,7 +278,8 @@ class FACL(Agent):
         rules, phi = self._rules(obs)
         zeta, chi = self.zeta, self.chi
         v = sum(f * zeta[r] for r, f in zip(rules, phi, strict=True))
-        v_next = 0.0 if terminated else self.value(next_obs)
+        zero = terminated and p.terminal == "zero"
+        v_next = 0.0 if zero else self.value(next_obs)  # Eq. 14 (Algorithm 1: every step)
         r = self._eq45(obs, next_obs) if p.reward == "eq45" else reward  # Eqs 42-45
         delta = r + p.gamma * v_next - v  # Eq. 14
         for j, f in zip(rules, phi, strict=True):
@@ -316,12 +339,16 @@ class ImprovedFACL(FACL):
     lambda_dot), captures them all. So the improved variant's inputs are (eps, los_rate),
     with spans where the game lives ([-1, 1] rad; [-0.2, 0.2] rad/s: both turn rates are
     about 0.2 rad/s). Its initial table is Table 3 with the rate columns reversed (lambda_dot
-    is about -eps_dot when the pursuer flies straight). The learning rule, rates, sigma,
-    reward and schedule are the paper's."""
+    is about -eps_dot when the pursuer flies straight). The learning rule, rates, reward and
+    schedule are the paper's. It keeps sigma = 0.2 and V(k+1) = 0 at game ends, the settings
+    its figures were measured with (the faithful defaults were chosen for ``facl``'s inputs;
+    its own untrained table already captures at the optimal point from the test start)."""
 
     name = "facl_improved"
     defaults: ClassVar[dict[str, Any]] = {
         "inputs": ("eps", "los_rate"),
         "spans": ((-1.0, 1.0), (-0.2, 0.2)),
         "initial": "table3_reversed",
+        "sigma": 0.2,
+        "terminal": "zero",
     }

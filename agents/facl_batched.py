@@ -154,13 +154,14 @@ class BatchedFACL(ImprovedFACL):
     ) -> None:
         """One update from k transitions (rows of the arrays): the observations, the
         exploration noise n of each action (u' - u), r(k+1), the next observations and
-        whether each game ended (V(k+1) = 0 then). ``fired``: ``rules_batch(obs)`` when the
+        whether each game ended (V(k+1) = 0 then if ``terminal="zero"``). ``fired``: ``rules_batch(obs)`` when the
         caller has it (from acting)."""
         p = self.params
         chi, zeta = np.asarray(self.chi), np.asarray(self.zeta)
         rules, phi = self.rules_batch(obs) if fired is None else fired
         next_rules, next_phi = self.rules_batch(next_obs)
-        v_next = np.where(terminated, 0.0, (next_phi * zeta[next_rules]).sum(axis=1))
+        ends = terminated & (self.params.terminal == "zero")  # Eq. 14; see FACLParams.terminal
+        v_next = np.where(ends, 0.0, (next_phi * zeta[next_rules]).sum(axis=1))
         delta = reward + p.gamma * v_next - (phi * zeta[rules]).sum(axis=1)  # Eq. 14
         flat = rules.ravel()
         weight = np.maximum(np.bincount(flat, phi.ravel(), len(zeta)), 1.0)

@@ -120,7 +120,7 @@ def parse(argv: list[str] | None, description: str | None = None) -> argparse.Na
 
 def _check_paper(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """``--suite paper`` is one pipeline (benchmarks.paper): it honours ``--budget`` (its
-    training games) and one ``--seeds`` value (agent seed s, training starts seed 1 + s);
+    training games) and ``--seeds`` (each seed s: agent seed s, training starts seed 1 + s);
     the options it cannot honour are errors, or noted when they change nothing."""
     for option, value in (("--agents", args.agents), ("--scenarios", args.scenarios)):
         if value is not None:
@@ -128,10 +128,6 @@ def _check_paper(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
                 f"--suite paper trains and evaluates its own controllers in the paper's game; "
                 f"{option} does not apply (use --suite default or quick)"
             )
-    if args.seed_list is not None and len(args.seed_list) != 1:
-        parser.error(
-            "--suite paper takes one seed (--seeds s: agent seed s, training starts 1 + s)"
-        )
     if args.budget is not None and args.budget < 1:
         parser.error("--suite paper needs --budget >= 1 (its training games)")
     ignored = [

@@ -16,7 +16,7 @@ declares the scenario's side in its ``benchmark_roles`` (``agents.base.Agent``).
 One JSON record per run under ``<out>/runs`` (strict JSON, written atomically); a crashed run
 is recorded as failed and the sweep goes on. ``--resume`` keeps the valid finished records of
 the same runs (what they compute, wherever the folder is); the shared start sets under
-``<out>/starts`` are checked before use. ``--suite paper`` honours ``--budget`` and one seed.
+``<out>/starts`` are checked before use. ``--suite paper`` honours ``--budget`` and ``--seeds``.
 ``--executor process`` (default) uses local processes (they end with the sweep, even when it
 is killed), ``serial`` one process, ``ray`` Ray tasks (``pip install 'twocars[ray]'``;
 ``--address`` or ``RAY_ADDRESS`` reaches a cluster).
@@ -45,18 +45,18 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
     if suite is None:
         from benchmarks import paper
 
-        seed = args.seed_list[0] if args.seed_list else 0
+        seeds = args.seed_list or paper.DEFAULT_SEEDS
         games = "1100 games" if args.budget is None else f"{args.budget} games"
         if args.list:
             print(
-                f"paper: train facl and facl_improved ({games} each, seed {seed}), "
-                "evaluate 7 controllers on 500 capturable starts"
+                f"paper: train facl and facl_improved ({games} each, seeds "
+                f"{','.join(map(str, seeds))}), "
+                "evaluate them and 6 other controllers on 500 capturable starts"
             )
             return []
         results = paper.run(
             out,
-            train_seed=1 + seed,
-            agent_seed=seed,
+            seeds=seeds,
             games=args.budget,
             progress=not args.no_progress,
         )

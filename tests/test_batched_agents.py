@@ -44,19 +44,22 @@ def test_array_version_equals_act_row_by_row(name):
     assert np.array_equal(agent.batch(obs), [agent.act(o) for o in obs])
 
 
-def test_batched_update_is_the_online_rule_for_one_transition():
+@pytest.mark.parametrize("terminal", ["bootstrap", "zero"])
+def test_batched_update_is_the_online_rule_for_one_transition(terminal):
     obs = _observations(3)
-    online, batched = FACL(CFG, critic_games=0), BatchedFACL(CFG, critic_games=0, **FAITHFUL)
+    same = {"critic_games": 0, "sigma": 0.2, "terminal": terminal}
+    online, batched = FACL(CFG, **same), BatchedFACL(CFG, **same, **FAITHFUL)
     rng = np.random.default_rng(2)
     table = rng.normal(size=len(online.chi)).tolist()
     online.chi, batched.chi = list(table), list(table)
     for k in range(40):
         o, o_next, action = obs[k], obs[k + 1], float(rng.uniform(-1, 1))
+        done = k % 10 == 9  # some game ends: the terminal handling applies
         online.begin_game()  # the noise is then action - u(obs), as the batched update's
         noise = action - batched.output(o)
         r = online._eq45(o, o_next)
-        online.learn(o, action, 0.0, o_next, False, False)
-        batched.update(o[None], np.array([noise]), np.array([r]), o_next[None], np.array([False]))
+        online.learn(o, action, 0.0, o_next, done, False)
+        batched.update(o[None], np.array([noise]), np.array([r]), o_next[None], np.array([done]))
         assert np.allclose(batched.zeta, online.zeta, atol=1e-12)
         assert np.allclose(batched.chi, online.chi, atol=1e-12)
 

@@ -62,7 +62,6 @@ def test_unknown_names_list_the_valid_ones(capsys):
         (["--agents", "benchmarks.run:Suite"], r"not a subclass of agents.base.Agent"),
         (["--suite", "paper", "--agents", "pn"], r"--agents does not apply"),
         (["--suite", "paper", "--scenarios", "paper_1v1"], r"--scenarios does not apply"),
-        (["--suite", "paper", "--seeds", "0,1"], r"--suite paper takes one seed"),
         (["--suite", "paper", "--budget", "0"], r"--suite paper needs --budget >= 1"),
     ],
 )
@@ -93,12 +92,12 @@ def test_paper_suite_honours_budget_and_seed_and_notes_what_it_ignores(
     monkeypatch.setattr(paper, "run", fake_run)
     args = ["--suite", "paper", "--out", str(tmp_path), "--no-progress"]
     bench.main([*args, "--budget", "22", "--seeds", "3", "--executor", "serial", "--resume"])
-    assert calls[-1]["games"] == 22 and calls[-1]["agent_seed"] == 3
-    assert calls[-1]["train_seed"] == 4
+    assert calls[-1]["games"] == 22 and tuple(calls[-1]["seeds"]) == (3,)
     assert "ignores --resume, --executor" in capsys.readouterr().err
-    bench.main(args)  # the defaults: the paper's own
-    assert calls[-1]["games"] is None and calls[-1]["agent_seed"] == 0
-    assert calls[-1]["train_seed"] == 1
+    bench.main([*args, "--seeds", "4,7"])  # a list of seeds: each trains both learners
+    assert tuple(calls[-1]["seeds"]) == (4, 7)
+    bench.main(args)  # the defaults: the paper's own budget, seeds 1-10
+    assert calls[-1]["games"] is None and tuple(calls[-1]["seeds"]) == paper.DEFAULT_SEEDS
     assert "ignores" not in capsys.readouterr().err
 
 
