@@ -55,35 +55,39 @@ class DiscreteSteering(gym.ActionWrapper):
         return _level(self.levels, action, "the learner")
 
 
-class DiscreteSteeringParallel(BaseParallelWrapper):
-    """The parallel env with ``Discrete(n)`` actions for every agent."""
+class _DiscreteSpaces:
+    """``Discrete(n)`` action spaces for every agent of a PettingZoo env."""
 
-    def __init__(self, env: Any, n: int = 5) -> None:
-        super().__init__(env)
+    levels: np.ndarray
+    _spaces: dict[str, spaces.Discrete]
+
+    def _discrete(self, agents: list[str], n: int) -> None:
         self.levels = steering_levels(n)
-        self._spaces = {a: spaces.Discrete(n) for a in env.possible_agents}
+        self._spaces = {a: spaces.Discrete(n) for a in agents}
 
     def action_space(self, agent: str) -> spaces.Discrete:
         if agent not in self._spaces:
             raise ValueError(f"unknown agent {agent!r}; agents are {list(self._spaces)}")
         return self._spaces[agent]
+
+
+class DiscreteSteeringParallel(_DiscreteSpaces, BaseParallelWrapper):
+    """The parallel env with ``Discrete(n)`` actions for every agent."""
+
+    def __init__(self, env: Any, n: int = 5) -> None:
+        super().__init__(env)
+        self._discrete(env.possible_agents, n)
 
     def step(self, actions: dict[str, Any]) -> Any:
         return self.env.step({a: _level(self.levels, k, repr(a)) for a, k in actions.items()})
 
 
-class DiscreteSteeringAEC(BaseWrapper):
+class DiscreteSteeringAEC(_DiscreteSpaces, BaseWrapper):
     """The AEC env with ``Discrete(n)`` actions for every agent (``None`` for a dead step)."""
 
     def __init__(self, env: Any, n: int = 5) -> None:
         super().__init__(env)
-        self.levels = steering_levels(n)
-        self._spaces = {a: spaces.Discrete(n) for a in env.possible_agents}
-
-    def action_space(self, agent: str) -> spaces.Discrete:
-        if agent not in self._spaces:
-            raise ValueError(f"unknown agent {agent!r}; agents are {list(self._spaces)}")
-        return self._spaces[agent]
+        self._discrete(env.possible_agents, n)
 
     def step(self, action: Any) -> None:
         who = repr(self.env.agent_selection)
