@@ -107,6 +107,25 @@ WARMUP = 20
 """Untimed steps before each batched run (and VMAS's)."""
 
 
+def vector_env_steps_per_second(n: int, steps: int, seed: int = 0) -> float:
+    """Env-steps per second of the Gymnasium vector env (``gymnasium.make_vec(
+    "twocars/Pursuer-v0", vectorization_mode="vector_entry_point")``) with ``n`` games and
+    its scripted evader, random actions drawn beforehand, after ``WARMUP`` untimed steps."""
+    import gymnasium
+
+    env = gymnasium.make_vec(
+        "twocars/Pursuer-v0", num_envs=n, vectorization_mode="vector_entry_point"
+    )
+    env.reset(seed=seed)
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (8, n, 1)).astype(np.float32)
+    for k in range(WARMUP):  # untimed: the first steps fault in fresh memory
+        env.step(actions[k % 8])
+    start = time.perf_counter()
+    for k in range(steps):
+        env.step(actions[k % 8])
+    return n * steps / (time.perf_counter() - start)
+
+
 def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> tuple[float, float]:
     """Env-steps per second of ``n`` batched arenas (``twocars.batch``) stepped with random
     actions, observations and rewards included, finished arenas restarted (in the timing)
@@ -233,6 +252,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             f"{'pymunk alone':>18}: {physics * 1e6:>10,.0f} us per step of the {args.batch}"
             f" arenas (at most {args.batch / physics:,.0f} env-steps/s)"
         )
+        vector = statistics.median(
+            vector_env_steps_per_second(args.batch, batch_steps, seed=r)
+            for r in range(args.repeats)
+        )
+        result["batched"]["vector_env_steps_per_s"] = vector
+        share = vector / result["batched"]["median_steps_per_s"]
+        print(f"{'vector env':>18}: {vector:>10,.0f} env-steps/s ({share:.0%} of the batched)")
         vmas = vmas_steps_per_second(args.batch, batch_steps)
         if vmas is not None:
             result["batched"]["vmas_steps_per_s"] = vmas

@@ -240,6 +240,7 @@ def test_perf_benchmark_measures_both_envs(tmp_path):
         assert "mpe2_simple_tag" not in result["median_steps_per_s"]
     assert result["batched"]["arenas"] == 32 and len(result["batched"]["runs"]) == 2
     assert result["batched"]["median_steps_per_s"] > 0 and result["batched"]["pymunk_step_s"] > 0
+    assert result["batched"]["vector_env_steps_per_s"] > 0  # the Gymnasium vector env
     if importlib.util.find_spec("vmas") is not None and importlib.util.find_spec("torch"):
         assert result["batched"]["vmas_steps_per_s"] > 0 and result["batched"]["ratio_vs_vmas"] > 0
     else:
