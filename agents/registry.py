@@ -105,23 +105,35 @@ def _discover() -> None:
                 _REGISTRY.setdefault(key, obj)
 
 
-def _load_spec(spec: str) -> type[Agent]:
+def import_spec(spec: str, what: str) -> Any:
+    """The object a ``"module:attr"`` spec names (``what`` names it in errors: "agent",
+    "scenario"); a malformed or broken spec raises ``ValueError``."""
     module_name, _, attr = spec.partition(":")
     if not module_name or not attr:
-        raise ValueError(f"agent spec {spec!r} must be 'module:Class'")
+        raise ValueError(f"{what} spec {spec!r} must be 'module:name'")
     try:
         obj: Any = importlib.import_module(module_name)
         for part in attr.split("."):
             obj = getattr(obj, part)
     except (ImportError, AttributeError) as err:
-        raise ValueError(f"cannot import agent {spec!r}: {err}") from err
+        raise ValueError(f"cannot import {what} {spec!r}: {err}") from err
+    return obj
+
+
+def entry_point_specs(group: str) -> dict[str, str]:
+    """The ``name -> "module:attr"`` specs installed packages declare in entry-point ``group``."""
+    return {ep.name: ep.value for ep in entry_points(group=group)}
+
+
+def _load_spec(spec: str) -> type[Agent]:
+    obj = import_spec(spec, "agent")
     if not (isinstance(obj, type) and issubclass(obj, Agent)):
         raise ValueError(f"{spec!r} is not a subclass of agents.base.Agent")
     return obj
 
 
 def _entry_points() -> dict[str, str]:
-    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    return entry_point_specs(ENTRY_POINT_GROUP)
 
 
 def available() -> list[str]:

@@ -19,11 +19,10 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from importlib.metadata import entry_points
 from typing import Any
 
 from agents.base import ROLES, Agent
-from agents.registry import agent_class, make_agent
+from agents.registry import agent_class, entry_point_specs, import_spec, make_agent
 from twocars.config import GameConfig, make_config
 from twocars.starts import NAMED_STARTS, Start, StartFilter
 
@@ -234,19 +233,11 @@ for _scenario in BUILTIN:
 
 
 def _entry_points() -> dict[str, str]:
-    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+    return entry_point_specs(ENTRY_POINT_GROUP)
 
 
 def _load_spec(spec: str) -> Scenario:
-    module_name, _, attr = spec.partition(":")
-    if not module_name or not attr:
-        raise ValueError(f"scenario spec {spec!r} must be 'module:name'")
-    try:
-        obj: Any = importlib.import_module(module_name)
-        for part in attr.split("."):
-            obj = getattr(obj, part)
-    except (ImportError, AttributeError) as err:
-        raise ValueError(f"cannot import scenario {spec!r}: {err}") from err
+    obj = import_spec(spec, "scenario")
     if not isinstance(obj, Scenario):
         raise ValueError(f"{spec!r} is not a benchmarks.scenarios.Scenario")
     return obj

@@ -8,12 +8,6 @@ from typing import Any
 import numpy as np
 
 
-def check_action(agent: str, action: Any) -> float:
-    """The steering of ``agent``'s ``action`` in [-1, 1]; a bad action raises ``ValueError``
-    naming the agent (the parallel env's own check, for wrappers)."""
-    return steering_value(agent, action)
-
-
 def steering_value(name: str, a: Any) -> float:
     """The action ``a`` of ``name`` as a float in [-1, 1]; bad input raises ``ValueError``:
     anything but a real number of shape (1,) or () (strings, bytes, booleans and complex

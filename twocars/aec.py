@@ -7,7 +7,7 @@ from typing import Any
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from twocars.actions import check_action
+from twocars.actions import steering_value
 from twocars.env import PursuitEvasionEnv
 
 
@@ -23,7 +23,7 @@ class CheckedParallelToAEC(parallel_to_aec_wrapper):
     def step(self, action: Any) -> None:
         agent = self.agent_selection
         if action is not None and not (self.terminations[agent] or self.truncations[agent]):
-            check_action(agent, action)
+            steering_value(agent, action)
         super().step(action)
 
 

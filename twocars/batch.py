@@ -59,7 +59,6 @@ from twocars.starts import (
     validate_start,
 )
 
-_NONE = np.zeros(0, dtype=np.intp)
 _D, _TD, _EPS_DOT, _LOS_RATE = index("distance", "target_distance", "eps_dot", "los_rate")
 
 
@@ -376,7 +375,7 @@ class BatchGame:
         """This step's contacts (pymunk's car pairs, the targets and walls as arrays) through
         the rules (``twocars.rules.settle``). Returns the flat indices of the cars put out of
         the game, which stop."""
-        on_target = _NONE if self.config.target is None else self._on_target(playing)
+        on_target = rules.NO_CARS if self.config.target is None else self._on_target(playing)
         x0, y0, x1, y1 = self._bounds
         x, y = self.x, self.y
         outside = np.flatnonzero((x < x0) | (x > x1) | (y < y0) | (y > y1))

@@ -25,7 +25,8 @@ import numpy as np
 from twocars.config import GameConfig
 from twocars.outcomes import CAPTURED, LEFT, OPPONENTS_OUT, REACHED, TIME_OUT
 
-_NONE = np.zeros(0, dtype=np.intp)
+NO_CARS = np.zeros(0, dtype=np.intp)
+"""An empty array of flat car indices."""
 
 
 def car_constants(config: GameConfig) -> tuple[list[float], list[float]]:
@@ -91,7 +92,7 @@ def settle(
     n_p, c = config.n_pursuers, playing.shape[1]
     flat_playing = playing.reshape(-1)
     out = np.zeros(playing.size, dtype=bool)
-    caught = home = left = _NONE  # (each empty kind skipped: the single env's ends are rare
+    caught = home = left = NO_CARS  # (each empty kind skipped: the single env's ends are rare
     if len(pairs):  # and small, where numpy's fixed cost per call dominates)
         pairs = pairs[flat_playing[pairs[:, 0]] & flat_playing[pairs[:, 1]]]
         out[pairs[:, 0]] = True
