@@ -158,6 +158,7 @@ class Arena:
                 turn[i] = max_turn[i] * steering[i]  # Eqs 19-20: theta' = (V / R) delta
         velocities = arc_velocities(current, turn, heading, dt, live)  # the arcs' chords
         x, y = self.x, self.y
+        # the heading as pymunk would integrate an angle (a + w dt), which it does not need
         if fast:  # Chipmunk's step itself: no body is added or removed while it runs
             for i, velocity in zip(live, velocities, strict=True):
                 _chipmunk.cpBodySetVelocity(handles[i], velocity)
@@ -165,14 +166,14 @@ class Arena:
             for i in live:
                 p = _chipmunk.cpBodyGetPosition(handles[i])
                 x[i], y[i] = p.x, p.y
+                heading[i] += turn[i] * dt
         else:
             for i, velocity in zip(live, velocities, strict=True):
                 _set_velocity(bodies[i], velocity)
             self.space.step(dt)  # type: ignore[union-attr]
             for i in live:
                 x[i], y[i] = bodies[i].position
-        for i in live:  # as pymunk integrates an angle (a + w dt), which it does not need
-            heading[i] += turn[i] * dt
+                heading[i] += turn[i] * dt
         self.steps += 1
         self.time += dt
         if not self._pending:

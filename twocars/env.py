@@ -14,7 +14,7 @@ from twocars import rules
 from twocars.actions import check_action_keys, steering_value
 from twocars.arena import Arena
 from twocars.config import GameConfig, make_config
-from twocars.observation import bounds, index, markdown_table, rate_bound, relative
+from twocars.observation import as_vector, bounds, index, markdown_table, rate_bound, relative
 from twocars.outcomes import PLAYING, TIME_OUT
 from twocars.realism import Camera, jittered_dt
 from twocars.referee import End, Referee
@@ -23,6 +23,7 @@ from twocars.schema import car_info, state_space, state_vector
 from twocars.starts import Start, StartFilter, sample_start, validate_start
 
 _F32 = np.float32
+_F32D = np.dtype(_F32)  # numpy's dtypes of built-in types are singletons
 _D, _T, _EPS_DOT = (int(k) for k in index("distance", "target_distance", "eps_dot"))
 FINISHED_AGENTS = ("remove", "keep")
 
@@ -179,6 +180,7 @@ class PursuitEvasionEnv(ParallelEnv):
         self._far = reinforcement_far(config)
         # whom each car chases or watches (twocars.rules.assign; 1v1: the other car)
         self._opponent = [1, 0] if len(self._names) == 2 else [0] * len(self._names)
+        self._geometry = (self._opponent, self._target, self._rate_max, self._car_radius)
         self._steering = [0.0] * len(self._names)
         # camera noise, packet loss and the eps_dot filter (twocars.realism), None if off
         self._camera = Camera(config, self._names) if config.realistic else None
@@ -236,7 +238,7 @@ class PursuitEvasionEnv(ParallelEnv):
                 self._arena, self._opponent, everyone, self._raw, self._rng, fresh=True
             )
         else:
-            obs = {a: np.array(self._raw[i], dtype=_F32) for i, a in enumerate(self._names)}
+            obs = {a: as_vector(self._raw[i]) for i, a in enumerate(self._names)}
         x, y, heading = self._arena.x, self._arena.y, self._arena.heading
         infos = {a: car_info(x[i], y[i], heading[i], 0.0) for i, a in enumerate(self._names)}
         if self.render_mode == "human":
@@ -256,8 +258,12 @@ class PursuitEvasionEnv(ParallelEnv):
         steering = self._steering
         for i in playing:
             a = actions.get(names[i])
-            if type(a) is np.ndarray and a.shape == (1,) and a.dtype.kind == "f":
-                v = float(a[0])
+            if (
+                type(a) is np.ndarray
+                and (a.dtype is _F32D or a.dtype.kind == "f")
+                and a.shape == (1,)
+            ):
+                v = a.item()
                 steering[i] = v if -1.0 <= v <= 1.0 else steering_value(names[i], v)
             else:
                 if names[i] not in actions:
@@ -271,12 +277,7 @@ class PursuitEvasionEnv(ParallelEnv):
         before = self._raw
         raw = before[:]  # observations relative to the same opponents as before the step
         x, y, heading, speed, turn = arena.x, arena.y, arena.heading, arena.v, arena.turn
-        opponent, target, rate_max, r = (
-            self._opponent,
-            self._target,
-            self._rate_max,
-            self._car_radius,
-        )
+        opponent, target, rate_max, r = self._geometry
         for i in playing:  # _relative(i), inlined: the hot path
             j = opponent[i]
             raw[i] = relative(
@@ -307,7 +308,7 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._camera is not None:
             obs = self._camera.observe(arena, self._opponent, playing, raw, self._rng)
         else:
-            obs = {names[i]: np.array(raw[i], dtype=_F32) for i in playing}
+            obs = {names[i]: as_vector(raw[i]) for i in playing}
         if self._keep:
             over = not arena.live
             self._referee.keep(over, ended, obs, rewards, terminations, truncations, infos)

@@ -13,8 +13,8 @@ The kernel ``relative`` is written once for Python floats and numpy arrays: pass
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
-from types import SimpleNamespace
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -86,6 +86,16 @@ _INDEX = {name: i for i, name in enumerate(NAMES)}
 
 PAPER_INPUTS = ("eps", "eps_dot")
 """The inputs of the paper's fuzzy controller (Section 7)."""
+
+
+_PACK = struct.Struct(f"{SIZE}f").pack
+
+
+def as_vector(values: tuple[float, ...]) -> np.ndarray:
+    """The kernel's floats as a writable float32 observation (float32 rounding as numpy's):
+    packed into a bytearray, 40% cheaper than ``np.array(values, np.float32)`` (measured;
+    the single env's hot path)."""
+    return np.frombuffer(bytearray(_PACK(*values)), np.float32)
 
 
 def index(*names: str) -> np.ndarray:
@@ -169,15 +179,21 @@ def _norm(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     return np.sqrt(dx * dx + dy * dy)  # 3x cheaper than np.hypot; no overflow at these sizes
 
 
-SCALAR = SimpleNamespace(
-    atan2=math.atan2, hypot=math.hypot, cos=math.cos, sin=math.sin, maximum=_maximum, clip=_clip,
-    wrap=wrap,
-)  # fmt: skip
+class Ops(NamedTuple):
+    """The operations ``relative`` computes with: on Python floats or on numpy arrays."""
+
+    atan2: Callable[[Any, Any], Any]
+    hypot: Callable[[Any, Any], Any]
+    cos: Callable[[Any], Any]
+    sin: Callable[[Any], Any]
+    maximum: Callable[[Any, Any], Any]
+    clip: Callable[[Any, Any, Any], Any]
+    wrap: Callable[[Any], Any]
+
+
+SCALAR = Ops(math.atan2, math.hypot, math.cos, math.sin, _maximum, _clip, wrap)
 """The kernel's operations on Python floats (``math``)."""
-ARRAY = SimpleNamespace(
-    atan2=np.arctan2, hypot=_norm, cos=np.cos, sin=np.sin, maximum=np.maximum, clip=np.clip,
-    wrap=wrap_array,
-)  # fmt: skip
+ARRAY = Ops(np.arctan2, _norm, np.cos, np.sin, np.maximum, np.clip, wrap_array)
 """The kernel's operations on numpy arrays."""
 
 
@@ -194,7 +210,7 @@ def relative(
     target: tuple[float, float] | None,
     rate_max: float,
     min_distance: float,
-    xp: Any = SCALAR,
+    xp: Ops = SCALAR,
     trig: tuple[Any, Any, Any, Any] | None = None,
     opponents: Callable[[Any], Any] | None = None,
 ) -> tuple[Any, ...]:
@@ -207,26 +223,27 @@ def relative(
     distance is taken from the cars' own, the same numbers). Returns the entries of
     ``NAMES`` in order.
     """
+    # the operations as locals: 13% cheaper per call than attribute reads (measured)
+    atan2, hypot, cos, sin, maximum, clip, wrap = xp
     dx = ox - sx
     dy = oy - sy
     if trig is None:
-        c, s, oc, os_ = xp.cos(sth), xp.sin(sth), xp.cos(oth), xp.sin(oth)
+        c, s, oc, os_ = cos(sth), sin(sth), cos(oth), sin(oth)
     else:
         c, s, oc, os_ = trig
     x_rel = c * dy - s * dx  # Eqs 21-23's frame: y' along the heading, x' to its left
     y_rel = c * dx + s * dy
-    d = xp.hypot(dx, dy)  # Eq. 42
-    d_safe = xp.maximum(d, min_distance)
+    d = hypot(dx, dy)  # Eq. 42
+    d_safe = maximum(d, min_distance)
     dvx = ov * oc - sv * c
     dvy = ov * os_ - sv * s
     d_rate = (dx * dvx + dy * dvy) / d_safe  # Eq. 44 in continuous time
     los_rate = (dx * dvy - dy * dvx) / (d_safe * d_safe)
-    wrap = xp.wrap
     # own heading minus the opponent's bearing, as the bearing's angle in the own frame:
     # sin, cos of (sth - atan2(dy, dx)) are -x_rel / d, y_rel / d (in [-pi, pi], no wrap)
-    eps = xp.atan2(-x_rel, y_rel)
-    los_rate = xp.clip(los_rate, -rate_max, rate_max)
-    eps_dot = xp.clip(sw - los_rate, -rate_max, rate_max)
+    eps = atan2(-x_rel, y_rel)
+    los_rate = clip(los_rate, -rate_max, rate_max)
+    eps_dot = clip(sw - los_rate, -rate_max, rate_max)
     psi = wrap(oth - sth)
     if target is None:
         zero = 0.0 * d
@@ -234,9 +251,9 @@ def relative(
     else:
         tx, ty = target
         tdx, tdy = tx - sx, ty - sy
-        t_angle = wrap(sth - xp.atan2(tdy, tdx))
-        t_dist = xp.hypot(tdx, tdy)
-        o_t_dist = xp.hypot(tx - ox, ty - oy) if opponents is None else opponents(t_dist)
+        t_angle = wrap(sth - atan2(tdy, tdx))
+        t_dist = hypot(tdx, tdy)
+        o_t_dist = hypot(tx - ox, ty - oy) if opponents is None else opponents(t_dist)
     heading = wrap(sth)
     return (
         eps, eps_dot, x_rel, y_rel, psi, d, d_rate, t_angle, t_dist, o_t_dist, sx, sy, heading,
