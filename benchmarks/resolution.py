@@ -108,12 +108,14 @@ def _plot(path: Path, rows: list[dict[str, Any]]) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for learner in dict.fromkeys(r["learner"] for r in rows):
         sel = [r for r in rows if r["learner"] == learner]
         ax.plot([r["games"] for r in sel], [r["capture_rate"] for r in sel], "o-", label=learner)
     ax.set_xlabel("training games")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("capture rate (paper_1v1 evaluation starts)")
     ax.set_ylim(0, 1)
     ax.legend(fontsize=7)

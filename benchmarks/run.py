@@ -57,7 +57,7 @@ def _out_folder(args: Any) -> Path:
     ``--scenarios``, ``--seeds`` or ``--budget``), which so never replaces a suite's results."""
     if args.out:
         return Path(args.out)
-    if not args.adhoc or args.suite == "paper":  # the paper's pipeline: results/paper
+    if not args.adhoc:
         return Path(f"results/{args.suite}")
     return Path(f"results/{args.suite}-adhoc-{time.strftime('%Y%m%d-%H%M%S')}")
 

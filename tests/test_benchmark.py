@@ -102,6 +102,25 @@ def test_paper_suite_honours_budget_and_seed_and_notes_what_it_ignores(
     assert "ignores" not in capsys.readouterr().err
 
 
+def test_an_ad_hoc_paper_run_does_not_replace_the_papers_results(tmp_path, monkeypatch):
+    from benchmarks import paper
+
+    written = []
+
+    def fake_run(out, **kwargs):
+        written.append(Path(out))
+        (Path(out) / "report.md").parent.mkdir(parents=True, exist_ok=True)
+        (Path(out) / "report.md").write_text("# paper\n")
+        return {}
+
+    monkeypatch.setattr(paper, "run", fake_run)
+    monkeypatch.chdir(tmp_path)
+    bench.main(["--suite", "paper", "--budget", "5", "--seeds", "1", "--no-progress"])
+    bench.main(["--suite", "paper", "--no-progress"])
+    assert written[0].parent == Path("results") and written[0].name.startswith("paper-adhoc-")
+    assert written[1] == Path("results/paper")
+
+
 def test_list_prints_the_plan(capsys):
     bench.main(["--suite", "quick", "--list"])
     out = capsys.readouterr().out
