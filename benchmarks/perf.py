@@ -1,7 +1,8 @@
 """Env-steps per second of the 1v1 parallel env, beside MPE2's ``simple_tag`` when installed.
 
     python -m benchmarks.perf [--steps 100000] [--repeats 5] [--json out.json]
-                              [--batch 4096] [--evaluate 1000]
+                              [--batch 4096] [--workers 2] [--evaluate 1000]
+                              [--scaling docs/scaling.png]
 
 Both envs are stepped with random actions drawn beforehand (so the timing is the env's, not
 the sampler's), resetting whenever a game ends; each figure is the median of ``--repeats``
@@ -10,7 +11,9 @@ highest ``simple_tag_v*`` module (``simple_tag_v4`` in mpe2 1.2, ``simple_tag_v3
 named in the result's ``mpe2_module``) with one adversary, one good agent and no obstacles,
 continuous actions. ``--batch N`` also times N batched arenas, pymunk's share of their step
 alone (the ceiling the physics sets), and VMAS's ``simple_tag`` 1v1 with N envs on one CPU
-thread when vmas is installed; ``--evaluate N`` the evaluation of agents on N starts.
+thread when vmas is installed, and with ``--workers K`` the same arenas split over K
+processes (``twocars.workers``); ``--evaluate N`` the evaluation of agents on N starts;
+``--scaling PNG`` env-steps/s against the number of arenas (1 to 16384) beside VMAS.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import re
 import statistics
 import time
 from collections.abc import Callable
+from pathlib import Path
 from types import ModuleType
 from typing import Any
 
@@ -126,20 +130,24 @@ def vector_env_steps_per_second(n: int, steps: int, seed: int = 0) -> float:
     return n * steps / (time.perf_counter() - start)
 
 
-def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> tuple[float, float]:
+def batched_steps_per_second(
+    n: int, steps: int, seed: int = 0, workers: int = 1
+) -> tuple[float, float]:
     """Env-steps per second of ``n`` batched arenas (``twocars.batch``) stepped with random
     actions, observations and rewards included, finished arenas restarted (in the timing)
     from a pool of starts drawn beforehand, after ``WARMUP`` untimed steps; and, for reference, pymunk's part alone (the
     velocities set and ``space.step``, repeated on the same space afterwards with the cars
     at rest: a lower bound, its cache undisturbed by the rest of the step) in seconds per
-    step."""
+    step. With ``workers`` > 1 the arenas are split over that many processes
+    (``twocars.workers``) and pymunk's part is not timed (NaN)."""
     from twocars.batch import BatchGame
     from twocars.starts import sample_poses
+    from twocars.workers import ShardedBatchGame
 
     cfg = twocars.make_config()
     rng = np.random.default_rng(seed)
     pool = sample_poses(cfg, rng, 256)  # (256, cars, 3)
-    game = BatchGame(cfg, n)
+    game: Any = BatchGame(cfg, n) if workers == 1 else ShardedBatchGame(cfg, n, workers=workers)
     game.reset_poses(pool[np.arange(n) % 256], np.arange(n))
     actions = rng.uniform(-1.0, 1.0, (8, n, game.n_cars))
 
@@ -153,6 +161,9 @@ def batched_steps_per_second(n: int, steps: int, seed: int = 0) -> tuple[float, 
     start = time.perf_counter()
     play(WARMUP, steps)
     rate = n * steps / (time.perf_counter() - start)
+    if workers > 1:
+        game.close()
+        return rate, float("nan")
     game.stop_cars()  # the cars stay in their arenas (the work is the same)
     start = time.perf_counter()
     for _ in range(steps):
@@ -180,6 +191,67 @@ def vmas_steps_per_second(n: int, steps: int) -> float | None:
     rate = n * steps / (time.perf_counter() - start)
     torch.set_num_threads(threads)
     return rate
+
+
+SCALING_SIZES = (1, 4, 16, 64, 256, 1024, 4096, 16384)
+"""The numbers of arenas of ``--scaling``."""
+
+
+def scaling(repeats: int, workers: int, sizes: tuple[int, ...] = SCALING_SIZES) -> dict[str, Any]:
+    """Env-steps per second against the number of arenas: the batched arenas on one core
+    (and on ``workers`` processes if > 1) and VMAS's ``simple_tag`` on one thread, each the
+    median of ``repeats`` runs of about 200k env-steps (at least 50 steps) per size."""
+    rows = []
+    for n in sizes:
+        steps = max(50, min(2000, 200_000 // n))
+        row: dict[str, Any] = {"arenas": n, "steps": steps}
+        row["batched"] = statistics.median(
+            batched_steps_per_second(n, steps, seed=r)[0] for r in range(repeats)
+        )
+        if workers > 1:
+            row["multicore"] = statistics.median(
+                batched_steps_per_second(n, steps, seed=r, workers=workers)[0]
+                for r in range(repeats)
+            )
+        vmas = [vmas_steps_per_second(n, steps) for _ in range(repeats)]
+        row["vmas"] = None if vmas[0] is None else statistics.median(v for v in vmas if v)
+        rows.append(row)
+        print(f"{n:>6} arenas: " + ", ".join(
+            f"{k} {v:,.0f}/s" for k, v in row.items() if k in ("batched", "multicore", "vmas") and v
+        ))  # fmt: skip
+    return {"workers": workers, "repeats": repeats, "rows": rows}
+
+
+def plot_scaling(result: dict[str, Any], path: str) -> None:
+    """The ``scaling`` result as a log-log figure (PNG, written atomically)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from benchmarks.figures import save_figure
+
+    rows = result["rows"]
+    arenas = [r["arenas"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    lines = [("batched", "twocars BatchGame, 1 core", "tab:blue", "o")]
+    if result["workers"] > 1:
+        lines.append(("multicore", f"twocars, {result['workers']} processes", "tab:green", "s"))
+    lines.append(("vmas", "VMAS simple_tag 1v1, CPU, 1 thread", "tab:red", "^"))
+    for key, label, color, marker in lines:
+        points = [(a, r[key]) for a, r in zip(arenas, rows, strict=True) if r.get(key)]
+        if points:
+            ax.plot(*zip(*points, strict=True), marker=marker, color=color, label=label)
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("parallel arenas (envs)")
+    ax.set_ylabel("env-steps per second")
+    ax.set_title("Batched env-steps per second against the number of arenas (random actions)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    fig.tight_layout()
+    save_figure(fig, Path(path))
+    plt.close(fig)
 
 
 EVALUATED = ("facl_improved", "facl_batched", "qlearning", "pn", "pure_pursuit")
@@ -221,9 +293,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument(
         "--evaluate", type=int, default=0, help="also time evaluating agents on this many starts"
     )
+    parser.add_argument(
+        "--workers", type=int, default=1, help="also time the batched arenas on this many processes"
+    )
+    parser.add_argument(
+        "--scaling", metavar="PNG", help="also plot env-steps/s against the number of arenas"
+    )
     args = parser.parse_args(argv)
-    if args.steps < 1 or args.repeats < 1:
-        parser.error("--steps and --repeats must be >= 1")
+    if args.steps < 1 or args.repeats < 1 or args.workers < 1:
+        parser.error("--steps, --repeats and --workers must be >= 1")
     keep_freed_memory()  # batched arenas' temporaries reuse memory (process-wide: opt-in)
     result = measure(args.steps, args.repeats)
     for name, value in result["median_steps_per_s"].items():
@@ -234,9 +312,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print("mpe2 not installed (pip install 'twocars[peers]'): no ratio")
     if args.batch:
         batch_steps = max(200, args.steps // args.batch)
-        timed = [
-            batched_steps_per_second(args.batch, batch_steps, seed=r) for r in range(args.repeats)
-        ]
+        timed, multicore = [], []
+        for r in range(args.repeats):  # interleaved with the multicore runs
+            timed.append(batched_steps_per_second(args.batch, batch_steps, seed=r))
+            if args.workers > 1:
+                multicore.append(
+                    batched_steps_per_second(args.batch, batch_steps, r, args.workers)[0]
+                )
         runs = [rate for rate, _ in timed]
         physics = statistics.median(seconds for _, seconds in timed)
         result["batched"] = {
@@ -252,6 +334,18 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             f"{'pymunk alone':>18}: {physics * 1e6:>10,.0f} us per step of the {args.batch}"
             f" arenas (at most {args.batch / physics:,.0f} env-steps/s)"
         )
+        if multicore:
+            fast = statistics.median(multicore)
+            result["batched"].update(
+                workers=args.workers,
+                multicore_steps_per_s=fast,
+                multicore_runs=multicore,
+                multicore_speedup=fast / result["batched"]["median_steps_per_s"],
+            )
+            print(
+                f"{'multicore':>18}: {fast:>10,.0f} env-steps/s on {args.workers} processes "
+                f"({result['batched']['multicore_speedup']:.2f}x one core)"
+            )
         vector = statistics.median(
             vector_env_steps_per_second(args.batch, batch_steps, seed=r)
             for r in range(args.repeats)
@@ -272,6 +366,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         result["evaluation_s"] = evaluation_seconds(args.evaluate, args.repeats)
         for name, seconds in result["evaluation_s"].items():
             print(f"{name:>18}: {seconds:.2f} s to evaluate on {args.evaluate} starts")
+    if args.scaling:
+        result["scaling"] = scaling(args.repeats, args.workers, SCALING_SIZES)
+        plot_scaling(result["scaling"], args.scaling)
     if args.json:
         write_json_atomic(args.json, result)
     return result

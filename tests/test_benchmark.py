@@ -248,8 +248,9 @@ def test_perf_benchmark_measures_both_envs(tmp_path):
 
     out = str(tmp_path / "perf.json")
     result = perf.main(
-        ["--steps", "300", "--repeats", "2", "--json", out, "--batch", "32", "--evaluate", "20"]
-    )
+        ["--steps", "300", "--repeats", "2", "--json", out, "--batch", "32", "--evaluate", "20",
+         "--workers", "2"]
+    )  # fmt: skip
     assert result["median_steps_per_s"]["twocars"] > 0
     assert json.loads((tmp_path / "perf.json").read_text())["repeats"] == 2
     if importlib.util.find_spec("mpe2") is not None:  # installed: it must be measured
@@ -265,6 +266,22 @@ def test_perf_benchmark_measures_both_envs(tmp_path):
     else:
         assert "vmas_steps_per_s" not in result["batched"]
     assert set(result["evaluation_s"]) == set(perf.EVALUATED)
+    assert result["batched"]["workers"] == 2 and len(result["batched"]["multicore_runs"]) == 2
+    assert result["batched"]["multicore_steps_per_s"] > 0
+
+
+def test_perf_scaling_plot(tmp_path, monkeypatch):
+    from benchmarks import perf
+
+    monkeypatch.setattr(perf, "SCALING_SIZES", (1, 8))
+    png = tmp_path / "scaling.png"
+    result = perf.main(
+        ["--steps", "200", "--repeats", "1", "--workers", "2", "--scaling", str(png)]
+    )
+    rows = result["scaling"]["rows"]
+    assert [r["arenas"] for r in rows] == [1, 8]
+    assert all(r["batched"] > 0 and r["multicore"] > 0 for r in rows)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_perf_takes_mpe2s_highest_simple_tag_module(tmp_path, monkeypatch):

@@ -1,34 +1,28 @@
 """Batched arenas: N independent games in one pymunk ``Space``, stepped as arrays.
 
-pymunk's side (the arenas on a grid, velocities in and contacts out through
-``pymunk.batch``, no Python callback per contact) is ``twocars.grid``; the rules are
-``twocars.rules``, applied to every arena at once.
+pymunk's side (the arenas on a grid, velocities in and contacts out through ``pymunk.batch``)
+is ``twocars.grid``; the rules are ``twocars.rules``, applied to every arena at once.
 
 The positions are mirrored in numpy: pymunk integrates a kinematic body as ``p + v dt``,
-and ``BatchGame`` applies the same float operations to the same numbers, so its arrays
-equal pymunk's bodies (``poses()`` reads them back; a test checks they agree bit for bit)
-without a read per step. Restarts go in the same way, with no call into pymunk per body: a
-restarted arena's observation starts from its start pose at once, and at the next step its
-bodies get (start - body) / dt more velocity, which lands them on start + move within ulps
-(tested: a restarted arena plays as a fresh one).
-
-The headings are numpy's: pymunk's contacts of a disc do not depend on its angle, and an
-angle costs Chipmunk a sin and a cos per body per step (``BatchGame.pymunk_angles`` gives
-them to pymunk too, as angular velocities). Their cosines and sines are carried along by
-angle addition with the half turns' Taylor series (no np.cos per step; they stay within
+and ``BatchGame`` applies the same float operations to the same numbers (``poses()`` reads
+pymunk's back; a test checks they agree bit for bit). A restarted arena's observation
+starts from its start pose at once; at the next step its bodies get (start - body) / dt
+more velocity, which lands them on start + move within ulps (no call into pymunk per body).
+The headings are numpy's (a disc's contacts do not depend on its angle, which would cost
+Chipmunk a sin and a cos per body per step; ``pymunk_angles`` gives them to it), their
+cosines and sines carried by angle addition with the half turns' Taylor series (within
 1e-14 of np.cos over a whole game, tested).
 
 The game is the single env's: the same Eqs 19-20 steering with exact arc integration, the
 same observation kernel (``twocars.observation.relative`` with ``xp=ARRAY``, run once per
 step: its distances serve the rewards), rewards (``twocars.rewards``) and rules. The static
-geometry is tested as arrays, with Chipmunk's own rules on pymunk's own
-numbers: a car leaves when its centre crosses the arena's boundary, which is when its
-sensor disc would touch the single arena's wall segments (offset outward by the car
-radius); an evader is on the target when the squared distance of the centres is below
-``(car radius + target radius)**2``, Chipmunk's circle-circle test, on the mirrored
-positions. (In pymunk's static index the 4096 targets cost as much per step as all 8192
-cars' shapes: 0.4 ms of 0.87, measured.) A test checks that batched games reproduce the
-single env's observations, rewards, terminations and outcomes, target arrivals included.
+geometry is tested as arrays, with Chipmunk's own rules on pymunk's own numbers: a car
+leaves when its centre crosses the arena's boundary (when its disc would touch the single
+arena's offset walls); an evader is on the target by Chipmunk's circle-circle test on the
+mirrored positions (in pymunk's static index the 4096 targets cost as much per step as all
+8192 cars' shapes, measured). A test checks that batched games reproduce the single env's
+observations, rewards, terminations and outcomes. Where a step's time goes:
+``docs/batched_step.md``; several cores: ``twocars.workers``.
 
 Cars whose game is over stand still (velocity 0) and their contacts are ignored until the
 arena is reset. ``BatchGame.step`` does not reset by itself; ``reset(mask=...)`` restarts
@@ -69,13 +63,20 @@ class BatchGame:
     ``offset[a]`` in the space."""
 
     def __init__(
-        self, config: GameConfig, n: int, *, pymunk_angles: bool = False, hash_count: float = 2.5
+        self,
+        config: GameConfig,
+        n: int,
+        *,
+        pymunk_angles: bool = False,
+        hash_count: float = 2.5,
+        place: tuple[int, int] | None = None,
     ) -> None:
         """``n`` arenas of ``config``. ``pymunk_angles``: give pymunk the headings too (off:
         a disc's contacts do not depend on its angle, which costs Chipmunk a sin and a cos
         per body per step, 12% of the step at 4096 arenas, measured; the game is the same,
-        tested). ``hash_count``: pymunk's spatial hash size per arena. With many arenas,
-        call ``twocars.malloc.keep_freed_memory()`` once (process-wide)."""
+        tested). ``hash_count``: pymunk's spatial hash size per arena. ``place``: (first,
+        total) for a shard of a larger grid (``twocars.workers``). With many arenas, call
+        ``twocars.malloc.keep_freed_memory()`` once (process-wide)."""
         if config.realistic:
             raise ValueError("batched arenas play the ideal game: turn the realism options off")
         if not is_integer(n) or n < 1:
@@ -93,7 +94,7 @@ class BatchGame:
         c, n_p = self.n_cars, self.n_p
         speed, max_turn = rules.car_constants(config)
         self.speed, self.max_turn = np.array(speed), np.array(max_turn)
-        self.grid = CarSpace(config, n, bool(pymunk_angles), hash_count)  # pymunk's side
+        self.grid = CarSpace(config, n, bool(pymunk_angles), hash_count, place)  # pymunk's
         self.space, self.offset, self._angles = self.grid.space, self.grid.offset, self.grid.angles
         self._car_records = self.grid.records  # the velocities go straight into these
         x0, y0, x1, y1 = config.arena

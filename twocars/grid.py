@@ -49,14 +49,25 @@ class CarSpace:
     ``records`` (n, cars, 2 or 3) are the velocities (and, with ``angles``, the turn rates)
     that ``step`` gives pymunk."""
 
-    def __init__(self, config: GameConfig, n: int, angles: bool, hash_count: float) -> None:
+    def __init__(
+        self,
+        config: GameConfig,
+        n: int,
+        angles: bool,
+        hash_count: float,
+        place: tuple[int, int] | None = None,
+    ) -> None:
+        """``place`` = (first, total): these ``n`` arenas are arenas first .. first + n - 1
+        of a grid of ``total``, at their places in it (a shard of ``twocars.workers``: the
+        same offsets, so the same floating-point numbers, as in the whole grid)."""
         self.n, self.n_cars = n, config.n_pursuers + config.n_evaders
         c, n_p = self.n_cars, config.n_pursuers
         x0, y0, x1, y1 = config.arena
         gap = 6 * max(config.capture_radius, config.target_radius)
         spacing = max(x1 - x0, y1 - y0) + 2 * gap
-        cols = math.ceil(math.sqrt(n))
-        k = np.arange(n)
+        first, total = (0, n) if place is None else place
+        cols = math.ceil(math.sqrt(total))
+        k = np.arange(first, first + n)
         # each arena in the middle of one hash cell
         origin = np.stack([(k % cols) * spacing, (k // cols) * spacing], axis=1)
         self.offset = origin + np.array([gap - x0, gap - y0])  # arena -> space frame, (n, 2)
