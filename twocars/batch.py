@@ -44,14 +44,7 @@ from twocars.observation import ARRAY, index, rate_bound, relative
 from twocars.outcomes import CAPTURED, TIME_OUT
 from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
 from twocars.series import half_turn, series
-from twocars.starts import (
-    Start,
-    restart_rows,
-    sample_poses,
-    start_poses,
-    validate_poses,
-    validate_start,
-)
+from twocars.starts import Start, reset_request, validate_poses
 
 _D, _TD, _EPS_DOT, _LOS_RATE = index("distance", "target_distance", "eps_dot", "los_rate")
 
@@ -161,19 +154,7 @@ class BatchGame:
         """Restart the arenas of ``mask`` (default all) from ``starts`` (one per restarted
         arena, each ``{agent: (x, y, heading)}``) or from the seeded bulk sampler
         (``twocars.starts.sample_poses``)."""
-        which = np.arange(self.n) if mask is None else restart_rows(mask, self.n)
-        if starts is None:
-            rng = rng if rng is not None else np.random.default_rng()
-            self.reset_poses(sample_poses(self.config, rng, len(which)), which)
-            return
-        if isinstance(starts, str | dict):
-            raise ValueError(
-                f"starts must be a list of starts, one per arena to reset, got {starts!r}"
-            )
-        if len(starts) != len(which):
-            raise ValueError(f"{len(which)} arenas to reset, {len(starts)} starts given")
-        starts = [validate_start(self.config, start) for start in starts]
-        self.reset_poses(start_poses(self.config, starts), which)
+        self.reset_poses(*reset_request(self.config, self.n, starts, mask, rng))
 
     def reset_poses(self, pose: np.ndarray, which: np.ndarray) -> None:
         """Restart arenas ``which`` (indices) with the cars at ``pose`` (k, cars, 3): x, y,

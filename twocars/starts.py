@@ -257,6 +257,27 @@ def restart_rows(mask: object, n: int) -> np.ndarray:
     return np.flatnonzero(mask.astype(bool))
 
 
+def reset_request(
+    config: GameConfig,
+    n: int,
+    starts: list[Start] | None = None,
+    mask: object = None,
+    rng: np.random.Generator | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A batched reset's (poses, arena indices): the arenas of ``mask`` (default all) of
+    ``n``, from ``starts`` (one per arena, each checked) or from the seeded bulk sampler
+    (``sample_poses``, ``rng``)."""
+    which = np.arange(n) if mask is None else restart_rows(mask, n)
+    if starts is None:
+        rng = rng if rng is not None else np.random.default_rng()
+        return sample_poses(config, rng, len(which)), which
+    if isinstance(starts, str | dict):
+        raise ValueError(f"starts must be a list of starts, one per arena to reset, got {starts!r}")
+    if len(starts) != len(which):
+        raise ValueError(f"{len(which)} arenas to reset, {len(starts)} starts given")
+    return start_poses(config, [validate_start(config, start) for start in starts]), which
+
+
 def validate_poses(
     config: GameConfig, pose: object, which: object, n: int
 ) -> tuple[np.ndarray, np.ndarray]:

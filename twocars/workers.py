@@ -33,14 +33,7 @@ import numpy as np
 from twocars.batch import BatchGame
 from twocars.config import GameConfig, is_integer
 from twocars.observation import SIZE
-from twocars.starts import (
-    Start,
-    restart_rows,
-    sample_poses,
-    start_poses,
-    validate_poses,
-    validate_start,
-)
+from twocars.starts import Start, reset_request, validate_poses
 
 # the shared arrays: name -> (shape after (n,), dtype)
 _FIELDS: dict[str, tuple[tuple[str | int, ...], Any]] = {
@@ -195,15 +188,7 @@ class ShardedBatchGame:
         rng: np.random.Generator | None = None,
     ) -> None:
         """``BatchGame.reset``: the poses drawn (or checked) here, as one ``BatchGame`` would."""
-        which = np.arange(self.n) if mask is None else restart_rows(mask, self.n)
-        if starts is None:
-            rng = rng if rng is not None else np.random.default_rng()
-            self.reset_poses(sample_poses(self.config, rng, len(which)), which)
-            return
-        if len(starts) != len(which):
-            raise ValueError(f"{len(which)} arenas to reset, {len(starts)} starts given")
-        starts = [validate_start(self.config, start) for start in starts]
-        self.reset_poses(start_poses(self.config, starts), which)
+        self.reset_poses(*reset_request(self.config, self.n, starts, mask, rng))
 
     def reset_poses(self, pose: np.ndarray, which: np.ndarray) -> None:
         """``BatchGame.reset_poses`` (checked here), applied by each shard at its next step
