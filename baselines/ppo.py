@@ -11,9 +11,6 @@
   realism options. The budget is counted in env-steps (``steps_per_game`` x games for the
   benchmark's game budgets).
 - The other side is scripted (``twocars.single_agent``), or any policy given per agent.
-- ``reward_shaping`` (batched arenas only) scales the rewards of every step but a game's last
-  (``twocars.sb3.BatchedVecEnv(shaping=...)``): 0 learns from the outcome alone, as the best
-  responses of ``benchmarks.exploit`` do.
 - Saving (``baselines.ppo_format``): like every agent, an ``.npz`` of plain arrays with the
   JSON header (``Agent.save``): the policy's ``state_dict`` (``policy.<key>``), Adam's moments
   (``optimizer.<i>.step|exp_avg|exp_avg_sq``), the observation scaling (``centre``,
@@ -121,7 +118,6 @@ class PPOAgent(Agent):
         torch_threads: int = 1,
         ppo_kwargs: dict[str, Any] | None = None,
         vec_env: str = "auto",
-        reward_shaping: float = 1.0,
     ) -> None:
         super().__init__(config, role)
         reason = self.unsupported(config, role)
@@ -146,11 +142,6 @@ class PPOAgent(Agent):
         if vec_env == "auto":
             vec_env = "batched" if self.n_envs >= BATCHED_FROM else "dummy"
         self.vec_env = "dummy" if config.realistic else vec_env  # batched: the ideal game
-        if not isinstance(reward_shaping, int | float) or not 0.0 <= reward_shaping <= 1.0:
-            raise ValueError(f"reward_shaping must be a number in [0, 1], got {reward_shaping!r}")
-        if reward_shaping != 1.0 and self.vec_env != "batched":
-            raise ValueError("reward_shaping != 1 trains on batched arenas (vec_env='batched')")
-        self.reward_shaping = float(reward_shaping)
         self.model: Any = None
         self._blank: Any = None  # the net ``array_specs`` built for ``load_arrays``
         low, high = bounds(config)
@@ -173,7 +164,6 @@ class PPOAgent(Agent):
             "torch_threads": self.torch_threads,
             "ppo_kwargs": self.ppo_kwargs,
             "vec_env": self.vec_env,
-            "reward_shaping": self.reward_shaping,
         }
 
     def _make_vec_env(self, opponents: Mapping[str, Policy] | None, starts: Sequence[Start]):
@@ -186,7 +176,7 @@ class PPOAgent(Agent):
 
             return BatchedVecEnv(
                 n, self.config, seed=self.seed_value or 0, learner=learner, policies=opponents,
-                starts=starts, scale=True, shaping=self.reward_shaping,
+                starts=starts, scale=True,
             )  # fmt: skip
 
         def make(k: int):

@@ -326,26 +326,6 @@ def test_sb3_vecenv_adapter_trains_ppo():
     assert model.num_timesteps >= 1024
 
 
-def test_sb3_vecenv_shaping_keeps_only_the_outcome():
-    pytest.importorskip("stable_baselines3")
-    from twocars.sb3 import BatchedVecEnv
-
-    full, sparse = BatchedVecEnv(8, seed=4), BatchedVecEnv(8, seed=4, shaping=0.0)
-    full.reset(), sparse.reset()
-    last = 0
-    for _ in range(150):
-        action = np.full((8, 1), 0.3, np.float32)
-        _, r_full, d_full, _ = full.step(action)
-        _, r_sparse, d_sparse, _ = sparse.step(action)
-        assert np.array_equal(d_full, d_sparse)  # the same games
-        assert np.array_equal(r_sparse[d_sparse], r_full[d_full])  # the last step kept
-        assert not r_sparse[~d_sparse].any()  # the others: 0
-        last += d_sparse.sum()
-    assert last > 0
-    with pytest.raises(ValueError, match="shaping must be a number in"):
-        BatchedVecEnv(2, shaping=2.0)
-
-
 def test_array_versions_of_the_scripted_laws_match():
     from twocars.policies import flee, pure_pursuit, seek_target
 

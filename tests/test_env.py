@@ -209,3 +209,27 @@ def test_rgb_array_and_human_render():
     assert human.render() is None
     human.close()
     assert twocars.parallel_env().render() is None
+
+
+def test_step_reward_weight_zero_leaves_the_outcome_alone():
+    from twocars.batch import BatchGame
+
+    cfg = twocars.make_config(step_reward_weight=0.0)
+    env = twocars.parallel_env(config=cfg)
+    obs, _ = env.reset(options={"initial_state": "paper_test"})
+    laws = {"pursuer_0": pure_pursuit(cfg), "evader_0": default_evader(cfg)}
+    game = BatchGame(cfg, 1)
+    game.reset([dict(env.start)])
+    while env.agents:
+        actions = {a: np.array([laws[a](obs[a])], np.float32) for a in env.agents}
+        obs, rewards, term, trunc, infos = env.step(actions)
+        steering = np.array([[float(actions[a][0]) if a in actions else 0.0 for a in cfg.agents]])
+        _, b_rewards, _, _, _ = game.step(steering)
+        assert np.allclose([rewards[a] for a in cfg.agents], b_rewards[0])  # the same rule
+        if not env.agents:
+            break
+        assert rewards == {"pursuer_0": 0.0, "evader_0": 0.0}  # no step term
+    assert infos["evader_0"]["outcome"] == OUTCOMES.index("captured")
+    assert rewards == {"pursuer_0": cfg.capture_reward, "evader_0": -cfg.capture_reward}
+    with pytest.raises(ValueError, match="step_reward_weight must be >= 0"):
+        twocars.make_config(step_reward_weight=-1.0)

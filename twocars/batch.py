@@ -290,6 +290,8 @@ class BatchGame:
         pursuer = reinforcement(d1, change / dt, self._c, cfg.capture_radius, self._far, xp=np)
         evader = evader_progress(change, None if t1 is None else t1 - t0, cfg)
         rewards = np.where(playing, np.where(self._pursuer, pursuer, evader), 0.0)
+        if cfg.step_reward_weight != 1.0:  # the terminal terms come after, unweighted
+            rewards *= cfg.step_reward_weight
         outcome = np.zeros(self.x.shape, dtype=np.int64)
         out = self._resolve(playing, outcome, rewards)
         self._end(out, outcome, rewards, max_cycles)

@@ -63,6 +63,9 @@ class GameConfig:
     reaches the target."""
     reward_far: float | None = None
     """Distance at which the 'near' set of Eq. 45 falls to 0, px; None: the arena diagonal."""
+    step_reward_weight: float = 1.0
+    """Weight of the per-step rewards (Eq. 45 for pursuers, the progress reward for evaders);
+    0 leaves the terminal terms alone: a sparse reward, the game's outcome."""
     start_margin: float = 10.0
     """Sampled starts keep every car's centre at least this far inside the walls, px."""
     start_min_distance: float = 30.0
@@ -112,8 +115,10 @@ class GameConfig:
             "target_radius",
         ):
             _positive(name, getattr(self, name))
-        for name in ("capture_reward", "loss_reward"):
+        for name in ("capture_reward", "loss_reward", "step_reward_weight"):
             _finite(name, getattr(self, name))
+        if self.step_reward_weight < 0:
+            raise ValueError(f"step_reward_weight must be >= 0, got {self.step_reward_weight!r}")
         for name in (
             "start_margin",
             "start_min_distance",

@@ -108,4 +108,8 @@ def step_rewards(
         else:
             target_change = None if no_target else after[i][_T] - before[i][_T]
             rewards[names[i]] = evader_progress(d1 - d0, target_change, config)
+    weight = config.step_reward_weight
+    if weight != 1.0:  # the terminal terms come after, unweighted (twocars.rules)
+        for name in rewards:
+            rewards[name] *= weight
     return rewards

@@ -7,10 +7,8 @@ set on a time out. The other cars follow ``twocars.single_agent.scripted_policie
 ``policies`` given; a policy with an array version ``batch(rows)`` is applied to every game
 at once). Games start from ``starts`` in order, then from the seeded sampler. With
 ``scale=True`` observations are mapped from their bounds to [-1, 1]
-(``twocars.observation.Normalizer``, as ``normalize=True`` in the Gymnasium views).
-``shaping`` scales the rewards of every step but a game's last (1: the game's rewards; 0:
-the last step's alone, which holds the outcome's terms: a sparse reward, for best
-responses). Needs stable-baselines3 (``pip install 'twocars[rl]'``).
+(``twocars.observation.Normalizer``, as ``normalize=True`` in the Gymnasium views). Needs stable-baselines3 (``pip install
+'twocars[rl]'``).
 """
 
 from __future__ import annotations
@@ -44,11 +42,7 @@ class BatchedVecEnv(VecEnv):
         policies: Mapping[str, Policy] | None = None,
         starts: Sequence[Start] = (),
         scale: bool = False,
-        shaping: float = 1.0,
     ) -> None:
-        if not (isinstance(shaping, int | float) and 0.0 <= float(shaping) <= 1.0):
-            raise ValueError(f"shaping must be a number in [0, 1], got {shaping!r}")
-        self.shaping = float(shaping)
         self.config = config if config is not None else make_config()
         others = scripted_policies(self.config, learner, policies)
         self.game = BatchGame(self.config, num_envs)
@@ -106,10 +100,7 @@ class BatchedVecEnv(VecEnv):
             self._restart(fresh)
             obs[fresh] = game.observe(fresh)
         self._obs = obs
-        reward = rewards[:, car]
-        if self.shaping != 1.0:  # the steps before the last scaled: the outcome counts
-            reward = np.where(done, reward, self.shaping * reward)
-        return self._view(obs), reward.astype(np.float32), done, infos
+        return self._view(obs), rewards[:, car].astype(np.float32), done, infos
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         self._pool = StartPool(self.config, np.random.default_rng(seed), self._pool.size)

@@ -1,0 +1,74 @@
+"""A less exploitable pursuer: PPO trained against a growing population of best responses
+(PSRO-style), its exploitability measured round by round (``benchmarks.exploit``).
+
+    python -m benchmarks.exploit --population 3 [--ppo-steps 1000000] [--n-eval 300]
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from agents.registry import make_agent
+from agents.training import draw_starts
+from benchmarks.exploit import capturable_filter, rates, train_evader
+from twocars.config import make_config
+from twocars.io import write_json_atomic
+from twocars.policies import Policy, default_evader
+
+PPO_PURSUER: dict[str, Any] = {
+    "n_envs": 64,
+    "steps_per_game": 1,
+    "vec_env": "batched",
+    "ppo_kwargs": {"n_steps": 64, "batch_size": 1024, "n_epochs": 5, "learning_rate": 3e-4},
+}
+"""The population-trained pursuer's PPO (``population``)."""
+
+
+def population(
+    out: str | Path,
+    rounds: int = 3,
+    seed: int = 0,
+    pursuer_steps: int = 300_000,
+    ppo_steps: int = 1_000_000,
+    n_eval: int = 300,
+) -> dict[str, Any]:
+    """A pursuer trained against a growing population of best responses (PSRO-style): round
+    0 trains a PPO pursuer against the scripted evader; each round then fits a best response
+    (PPO, ``PPO_EVADER``) to the current pursuer, adds it to the pool and trains the pursuer
+    ``pursuer_steps`` more env-steps against the pool (each member in turn, an equal share).
+    Reports, round by round, the pursuer's capture rate on held-out capturable starts against
+    the scripted evader and against the round's best response; writes ``population.json``."""
+    config = make_config()
+    accept = capturable_filter()
+    held_out = draw_starts(config, n_eval, 7_000_000, accept)
+    pursuer = make_agent("ppo", config, **PPO_PURSUER)
+    pursuer.seed(seed)
+    scripted = default_evader(config)
+    pool: list[Policy] = [scripted]
+    rows = []
+    pursuer.train(pursuer_steps, {"evader_0": scripted})
+    for k in range(rounds + 1):
+        t0 = time.perf_counter()
+        evader, _ = train_evader("ppo", config, pursuer, seed + 100 * k, ppo_steps, 1)
+        against = rates(config, pursuer, scripted, held_out)["capture_rate"]
+        found = rates(config, pursuer, evader, held_out)["capture_rate"]
+        rows.append(
+            {"round": k, "pool": len(pool), "scripted": against, "best_response": found,
+             "exploitability": against - found, "best_response_s": time.perf_counter() - t0}
+        )  # fmt: skip
+        print(f"round {k}: capture {against:.3f} against the scripted evader, {found:.3f} "
+              f"against its best response")  # fmt: skip
+        if k == rounds:
+            break
+        pool.append(evader)
+        share = max(1, pursuer_steps // len(pool))
+        for member in pool:
+            pursuer.train(share, {"evader_0": member})
+    result = {"rounds": rows, "seed": seed, "pursuer_steps": pursuer_steps,
+              "ppo_steps": ppo_steps, "n_eval": n_eval}  # fmt: skip
+    Path(out).mkdir(parents=True, exist_ok=True)
+    write_json_atomic(Path(out) / "population.json", result)
+    pursuer.save(Path(out) / "population_pursuer.npz")
+    return result
