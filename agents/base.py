@@ -15,8 +15,9 @@ An agent drives one car from that car's observation (``twocars.observation``):
 What an agent can do is declared, as class attributes checked when the class is defined
 (``check_declarations``), never probed for: ``training`` (``"none"``, ``"online"``: ``learn``
 inside the game loop, or ``"own"``: ``train``), ``batched`` (``batch`` is an array version of
-``act``), ``needs_opponent`` (``"any"`` or ``"scripted"``) and ``benchmark_roles`` (the sides
-the benchmark's suites play it on). ``agents.registry.register`` makes a class available by
+``act``), ``needs_opponent`` (``"any"`` or ``"scripted"``), ``benchmark_roles`` (the sides
+the benchmark's suites play it on) and ``sees_state`` (it plans on the game's global state,
+handed to ``see_state``). ``agents.registry.register`` makes a class available by
 name, the only way an agent is registered.
 
 Saved agents are an ``.npz`` of plain arrays plus a JSON header (``agents.files``), read
@@ -110,6 +111,11 @@ class Agent:
     benchmark_roles: ClassVar[tuple[str, ...]] = ()
     """The sides the benchmark's suites play it on: a scenario benchmarking one of them runs
     every registered agent declaring it. ``()``: benchmarked only when named (``--agents``)."""
+    sees_state: ClassVar[bool] = False
+    """Whether it plans on the whole game, not only its cars' observations (a centralised
+    planner): the game loop (``agents.loop.play_game``) hands it ``env.state()`` through
+    ``see_state`` after the reset and after every step, before the cars act. The batched
+    arenas hand no state, so such an agent is not ``batched``."""
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -137,6 +143,11 @@ class Agent:
 
     def begin_game(self) -> None:
         """Called at the start of every game."""
+
+    def see_state(self, state: np.ndarray) -> None:
+        """The game's global state (``twocars.schema.state_vector``: every car's x, y,
+        heading and alive flag in agent order, then the target), for agents declaring
+        ``sees_state``: after the reset (and ``begin_game``) and after every step."""
 
     # ---- training ---------------------------------------------------------------------------
     def learn(
@@ -296,10 +307,17 @@ def check_declarations(cls: type[Agent]) -> None:
     roles = cls.benchmark_roles
     if not isinstance(roles, tuple) or not set(roles) <= set(ROLES):
         raise TypeError(f"{where}.benchmark_roles must be a tuple of {ROLES}, got {roles!r}")
+    if not isinstance(cls.sees_state, bool):
+        raise TypeError(f"{where}.sees_state must be a bool, got {cls.sees_state!r}")
+    if cls.sees_state and cls.batched:
+        raise TypeError(
+            f"{where} declares sees_state and batched: the batched arenas hand no state"
+        )
     for declared, method in (
         (cls.training == "online", "learn"),
         (cls.training == "own", "train"),
         (cls.batched, "batch"),
+        (cls.sees_state, "see_state"),
     ):
         if declared and getattr(cls, method) is getattr(Agent, method):
             raise TypeError(f"{where} declares {method!r} but does not implement it")

@@ -1,7 +1,8 @@
 """The game loop, written once: every car's driver acts on its observation, the env steps.
 
 ``play_game`` plays one game of a parallel env from a start, every car driven by a policy
-(a ``twocars.policies`` law or an agent, greedy unless the car is in ``explore``), and
+(a ``twocars.policies`` law or an agent, greedy unless the car is in ``explore``; an agent
+declaring ``sees_state`` is also handed the game's global state, ``env.state()``), and
 returns its ``GameRecord``: how each car's game ended and the game's length in steps (the
 record ``benchmarks.evaluate`` gives on both its paths, single env and batched arenas).
 ``on_step`` sees every transition (the online training loop learns from them).
@@ -78,8 +79,12 @@ def play_game(
     infos). The game runs until none of ``until`` (default: every car) is playing;
     ``on_step`` sees each step."""
     obs, infos = env.reset(seed=seed, options={"initial_state": start})
-    for agent in {id(d): d for d in drivers.values() if isinstance(d, Agent)}.values():
+    agents = list({id(d): d for d in drivers.values() if isinstance(d, Agent)}.values())
+    for agent in agents:
         agent.begin_game()
+    planners = [a for a in agents if a.sees_state]
+    for agent in planners:
+        agent.see_state(env.state())
     if on_reset is not None:
         on_reset(infos)
     watched = list(env.possible_agents if until is None else until)
@@ -92,6 +97,8 @@ def play_game(
         actions = {car: np.array([value], np.float32) for car, value in chosen.items()}
         next_obs, rewards, terms, truncs, infos = env.step(actions)
         record["steps"] += 1
+        for agent in planners:
+            agent.see_state(env.state())
         for car, info in infos.items():
             if terms[car] or truncs[car]:
                 record["outcomes"][car] = ending(info)

@@ -1,5 +1,6 @@
 """The time-optimal interception of an evader whose path is known (PAPER_NOTES section 1,
-condition 3), and the ``optimal`` pursuer that plays it.
+condition 3): the 1v1 reference. (``baselines.team`` is the N-player one, and
+``baselines.optimal_pursuer`` the ``optimal`` agent that plays both.)
 
 The paper's evader heads for the target disregarding the pursuer, so its path is known from
 its start: ``evader_path`` simulates it with the game's own kinematics and law. The pursuer
@@ -19,15 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agents.base import Agent
-from agents.registry import register
 from twocars.config import GameConfig
 from twocars.observation import SIZE, index
 from twocars.policies import seek_target
 from twocars.rules import arc_velocity
 from twocars.starts import Start
 
-_X, _Y, _H, _XR, _YR, _PSI = (int(i) for i in index("x", "y", "heading", "x_rel", "y_rel", "psi"))
+_X, _Y, _H = (int(i) for i in index("x", "y", "heading"))
 CS, CC = 1, 2  # a full turn then straight; a full turn then the opposite full turn
 
 
@@ -172,68 +171,20 @@ def solve_start(config: GameConfig, start: Start) -> Interception:
     return intercept(config, start["pursuer_0"], evader_path(config, start["evader_0"]))
 
 
-def capturable(config: GameConfig, start: Start) -> bool:
-    """Condition 3 (the filter for ``twocars.starts.sample_start``): under optimal play the
-    pursuer catches the evader before it reaches the target, both staying in the arena."""
-    xs, ys, reached = evader_path(config, start["evader_0"])
+def inside_path(
+    config: GameConfig, pose: tuple[float, float, float]
+) -> tuple[np.ndarray, np.ndarray, bool]:
+    """``evader_path`` up to the step before it leaves the arena, if it does (then it never
+    reaches the target: out of the game, no car can capture it there)."""
+    xs, ys, reached = evader_path(config, pose)
     x0, y0, x1, y1 = config.arena
     out = np.flatnonzero((xs < x0) | (xs > x1) | (ys < y0) | (ys > y1))
     if len(out):  # the evader would leave the arena: not the paper's game
         xs, ys, reached = xs[: out[0]], ys[: out[0]], False
-    return intercept(config, start["pursuer_0"], (xs, ys, reached)).capturable
+    return xs, ys, reached
 
 
-@register("optimal")
-class OptimalPursuer(Agent):
-    """The time-optimal pursuer: predicts the paper's evader from the observed poses, plans
-    the earliest interception (``intercept``) and plays it. Every step it checks the evader
-    against the prediction and re-plans when it strays; otherwise the plan's remainder is
-    still the optimal plan (Bellman), so it is kept rather than searched again."""
-
-    name = "optimal"
-    needs_opponent = "scripted"  # it predicts the paper's evader; others cost a re-plan a step
-    benchmark_roles = ("pursuer",)
-
-    def __init__(self, config: GameConfig, role: str = "pursuer") -> None:
-        reason = self.unsupported(config, role)
-        if reason:
-            raise ValueError(reason)
-        super().__init__(config, role)
-        self.begin_game()
-
-    @classmethod
-    def unsupported(cls, config: GameConfig, role: str) -> str | None:
-        if role != "pursuer":
-            return "the optimal agent is a pursuer"
-        if config.target is None or config.n_pursuers != 1 or config.n_evaders != 1:
-            return "the optimal agent needs the paper's 1v1 game with its target-seeking evader"
-        return None
-
-    def begin_game(self) -> None:
-        self._path: tuple[np.ndarray, np.ndarray, bool] | None = None
-        self._k = 0  # steps since the path was predicted
-        self._plan: Interception | None = None
-        self._plan_k = 0  # the step of the path at which the plan was made
-
-    def act(self, obs: np.ndarray, explore: bool = False) -> float:
-        x, y, th = float(obs[_X]), float(obs[_Y]), float(obs[_H])
-        c, s = math.cos(th), math.sin(th)
-        xr, yr = float(obs[_XR]), float(obs[_YR])
-        ex, ey = x + c * yr - s * xr, y + s * yr + c * xr  # x' is to the left of the heading
-        strayed = self._predict(ex, ey, th + float(obs[_PSI]))
-        if strayed or self._plan is None or not self._plan.capturable:
-            xs, ys, reached = self._path  # type: ignore[misc]
-            self._plan = intercept(self.config, (x, y, th), (xs[self._k :], ys[self._k :], reached))
-            self._plan_k = self._k
-        return self._plan.steering(self._k - self._plan_k)
-
-    def _predict(self, ex: float, ey: float, eth: float) -> bool:
-        """Advance along the predicted path; re-simulate it (True) if the evader strayed."""
-        if self._path is not None:
-            self._k += 1
-            xs, ys, _ = self._path
-            tolerance = 0.05 + 3.0 * self.config.position_noise  # camera noise is no stray
-            if self._k < len(xs) and math.hypot(xs[self._k] - ex, ys[self._k] - ey) < tolerance:
-                return False
-        self._path, self._k = evader_path(self.config, (ex, ey, eth)), 0
-        return True
+def capturable(config: GameConfig, start: Start) -> bool:
+    """Condition 3 (the filter for ``twocars.starts.sample_start``): under optimal play the
+    pursuer catches the evader before it reaches the target, both staying in the arena."""
+    return intercept(config, start["pursuer_0"], inside_path(config, start["evader_0"])).capturable

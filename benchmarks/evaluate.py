@@ -26,6 +26,7 @@ __all__ = [
     "batchable",
     "ending",
     "evaluation_starts",
+    "game_time",
     "play",
     "play_games",
     "play_games_batched",
@@ -108,13 +109,23 @@ def trajectory(
     return {"paths": {a: np.array(p) for a, p in paths.items()}, "final": game["outcomes"]}
 
 
+def game_time(game: GameRecord) -> float:
+    """When the pursuers won ``game``: the time of its last capture (s); inf when some
+    evader was not captured."""
+    endings = [e for car, e in game["outcomes"].items() if car.startswith("evader")]
+    if not endings or any(e["outcome"] != "captured" for e in endings):
+        return float("inf")
+    return max(e["time"] for e in endings)
+
+
 def time_ratios(games: Sequence[GameRecord], optimal_times: Sequence[float]) -> list[float]:
-    """Capture time / optimal capture time of every captured 1v1 game."""
+    """The game's time (``game_time``: its last capture) over the optimal time, for every
+    game in which every evader was captured and the optimal time is finite."""
     out = []
     for game, best in zip(games, optimal_times, strict=True):
-        info = game["outcomes"]["evader_0"]
-        if info["outcome"] == "captured" and np.isfinite(best) and best > 0:
-            out.append(info["time"] / best)
+        time = game_time(game)
+        if np.isfinite(time) and np.isfinite(best) and best > 0:
+            out.append(time / best)
     return out
 
 

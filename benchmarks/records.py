@@ -11,6 +11,8 @@ A record is what ``benchmarks.runner.execute`` returns::
      "robustness": {label: {"capture_rate": number | null, ...}},  # scenario.robustness
      "test_start": {"paths": {car: [[x, y], ...]}, "outcome": str,  # scenario.test_start
                     "time": number | null, "point": [x, y]},       # (pursuer_0's ending)
+     "reference": {"solver": str | null, "agent": str | null, "note": str},
+     "starts": {"filter": str | null, "tried": int, "kept": int},  # the evaluation starts
      # status "failed":
      "error": str, "traceback": str}
 
@@ -148,6 +150,20 @@ def validate_record(record: Any) -> dict[str, Any]:
             _figures(figures, f"robustness[{label!r}]", ("capture_rate",))
     if "test_start" in record:
         _test_start(_mapping(record["test_start"], "test_start"))
+    if "reference" in record:  # (records written before references were named have none)
+        reference = _mapping(record["reference"], "reference")
+        for name in ("solver", "agent", "note"):
+            value = reference.get(name)
+            if not (isinstance(value, str) or (value is None and name != "note")):
+                raise RecordError(f"reference.{name} must be a string, got {value!r}")
+    if "starts" in record:
+        starts = _mapping(record["starts"], "starts")
+        if not (starts.get("filter") is None or isinstance(starts.get("filter"), str)):
+            raise RecordError(f"starts.filter must be a string or null, got {starts['filter']!r}")
+        for name in ("tried", "kept"):
+            _integer(starts.get(name), f"starts.{name}")
+        if not 0 <= starts["kept"] <= starts["tried"]:
+            raise RecordError(f"starts must have 0 <= kept <= tried, got {starts}")
     return record
 
 

@@ -225,12 +225,38 @@ DEFINITIONS = (
     "- **escape rate**: the fraction that end with the evader escaped: it reached its target, "
     "or every pursuer left the arena. Games that time out are neither.",
     "- **capture time (s)**: the mean game time of the captures (simulated seconds).",
-    "- **time / optimal**: per captured start, the capture time over the scenario's reference "
-    "time (the optimal solver's minimum capture time from the same start against the "
-    "scenario's evader), averaged; 1 is optimal, `-` where the scenario has no reference.",
+    "- **time / optimal**: per start on which every evader was captured, the time of the last "
+    "capture over the scenario's reference time from the same start (the reference agent's "
+    "time: the optimal solver's, see the scenarios below), averaged; 1 is the reference, `-` "
+    "where the scenario has none (its opponent is not the evader the solver predicts).",
     "- **train time (s)**: the wall-clock training time of a run (evaluations excluded).",
     "- **env-steps**: the environment steps played in training.",
 )
+
+
+def scenario_lines(records: list[dict[str, Any]]) -> list[str]:
+    """Per scenario of ``records`` (the first ok record naming them): its reference, and the
+    share of candidate starts its filter kept (for the N-player games: the share the
+    reference wins)."""
+    seen: dict[str, dict[str, Any]] = {}
+    for r in records:
+        if r["status"] == "ok" and "reference" in r:
+            seen.setdefault(r["spec"]["scenario"], r)
+    lines = []
+    for name, r in seen.items():
+        ref = r["reference"]
+        text = f"- **{name}**: reference: {ref['note'] or 'none'}"
+        if ref["solver"]:
+            text += f" (solver `{ref['solver']}`, played by `{ref['agent']}`)"
+        starts = r.get("starts")
+        if starts and starts["filter"]:
+            share = starts["kept"] / starts["tried"] if starts["tried"] else float("nan")
+            text += (
+                f"; evaluation starts: `{starts['filter']}` kept {starts['kept']} of "
+                f"{starts['tried']} candidates meeting conditions 1-2 ({share:.1%})"
+            )
+        lines.append(text + ".")
+    return lines
 
 
 def _about(meta: dict[str, Any], rows: list[dict[str, Any]]) -> list[str]:
@@ -299,6 +325,9 @@ def write_report(
     text = [f"# {title}", ""]
     if meta is not None:
         text += _about(meta, rows)
+    about = scenario_lines(records)
+    if about:
+        text += ["## Scenarios and their references", "", *about, ""]
     text += [
         "## Results",
         "",

@@ -69,7 +69,38 @@ class RunSpec:
 
 
 CACHE_FORMAT = "twocars-starts"
-CACHE_VERSION = 1
+CACHE_VERSION = 2
+"""2: the cache keeps how many candidates the start filter judged (``StartDraw.tried``)."""
+
+
+@dataclass(frozen=True)
+class StartDraw:
+    """A drawn start set and what its filter cost."""
+
+    starts: list[Start]
+    tried: int
+    """The candidates meeting conditions 1-2 that the scenario's start filter judged (with
+    no filter: the starts drawn). ``len(starts) / tried`` is the share of such starts the
+    filter keeps: with the N-player one, the share the reference wins."""
+
+    def summary(self, scenario: Scenario) -> dict[str, Any]:
+        """The record's ``starts``: the filter, the candidates it judged and kept."""
+        return {
+            "filter": function_name(scenario.start_filter),
+            "tried": self.tried,
+            "kept": len(self.starts),
+        }
+
+
+class _Counted:
+    """A start filter counting the candidates it judges."""
+
+    def __init__(self, accept: Any) -> None:
+        self.accept, self.calls = accept, 0
+
+    def __call__(self, config: Any, start: Start) -> bool:
+        self.calls += 1
+        return bool(self.accept(config, start))
 
 
 def _digest(obj: Any) -> str:
@@ -98,7 +129,7 @@ def _cache_header(scenario: Scenario, kind: str, seed: int, n: int) -> dict[str,
     }
 
 
-def _read_cache(path: Path, header: dict[str, Any], config: Any) -> list[Start]:
+def _read_cache(path: Path, header: dict[str, Any], config: Any) -> StartDraw:
     """The starts of a cache file, checked against ``header``, its hash and the game
     (every start through ``validate_start``); ``ValueError`` saying what is wrong."""
     try:
@@ -117,10 +148,18 @@ def _read_cache(path: Path, header: dict[str, Any], config: Any) -> list[Start]:
     checked = [validate_start(config, s) for s in starts]
     if data.get("starts_hash") != _digest(_plain(checked)):
         raise ValueError("the starts do not match their hash")
-    return checked
+    tried = data.get("tried")
+    if isinstance(tried, bool) or not isinstance(tried, int) or tried < len(checked):
+        raise ValueError(f"tried is {tried!r}, expected an integer >= {len(checked)}")
+    return StartDraw(checked, tried)
 
 
 def start_set(scenario_name: str, kind: str, seed: int, n: int, cache: str = "") -> list[Start]:
+    """A scenario's training (``kind='train'``) or evaluation starts (``draw_start_set``)."""
+    return draw_start_set(scenario_name, kind, seed, n, cache).starts
+
+
+def draw_start_set(scenario_name: str, kind: str, seed: int, n: int, cache: str = "") -> StartDraw:
     """A scenario's training (``kind='train'``) or evaluation starts, cached on disk. A cache
     is used only if it holds the starts drawn for this scenario's game, kind, seed and count
     (and they match their hash); otherwise it is drawn again, with a warning naming it."""
@@ -134,13 +173,19 @@ def start_set(scenario_name: str, kind: str, seed: int, n: int, cache: str = "")
             return _read_cache(path, header, config)
         except ValueError as err:
             warnings.warn(f"start cache {path}: {err}; drawing it again", stacklevel=2)
-    starts = draw_starts(config, n, seed, scenario.filter())
+    accept = scenario.filter()
+    counted = None if accept is None else _Counted(accept)
+    drawn = StartDraw(
+        draw_starts(config, n, seed, counted), n if counted is None else counted.calls
+    )
     if path is not None:
         if path.is_dir():
             raise IsADirectoryError(f"start cache {path} is a directory")
-        plain = _plain(starts)
-        write_json_atomic(path, {**header, "starts_hash": _digest(plain), "starts": plain})
-    return starts
+        plain = _plain(drawn.starts)
+        write_json_atomic(
+            path, {**header, "starts_hash": _digest(plain), "tried": drawn.tried, "starts": plain}
+        )
+    return drawn
 
 
 def compatible(agent: str, scenario: Scenario) -> str | None:
@@ -250,7 +295,8 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
         opponents: dict[str, Any] = dict(co_learners)
     else:  # a fixed law: an agent for each car
         opponents = dict(scenario.fixed_opponents(config, 20_000 + 100 * spec.seed))
-    evaluation = start_set(spec.scenario, "eval", EVAL_SEED, spec.n_eval, spec.cache)
+    drawn = draw_start_set(spec.scenario, "eval", EVAL_SEED, spec.n_eval, spec.cache)
+    evaluation = drawn.starts
     drivers = scenario.cars(config)
     evaders = [a for a in config.agents if a.startswith("evader")]
     own: dict[str, Any] = dict.fromkeys(drivers, agent)  # shared parameters by default
@@ -267,7 +313,15 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
         games = play(config, policies(), evaluation[: spec.curve_games])
         return summarise(games, evaders)
 
-    result: dict[str, Any] = {"training": None}
+    result: dict[str, Any] = {
+        "training": None,
+        "reference": {
+            "solver": function_name(scenario.reference),
+            "agent": scenario.reference_agent,
+            "note": scenario.reference_note,
+        },
+        "starts": drawn.summary(scenario),
+    }
     if (agent.training != "none" or co_learners) and spec.budget > 0:
         agent.set_budget(spec.budget)
         t0 = time.perf_counter()

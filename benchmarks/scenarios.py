@@ -29,18 +29,27 @@ from twocars.starts import NAMED_STARTS, Start, StartFilter
 ENTRY_POINT_GROUP = "twocars.scenarios"
 CAPTURABLE = "baselines.optimal:capturable"
 """Condition 3: starts the time-optimal pursuer captures before the evader reaches the target."""
+WINNABLE = "baselines.team:winnable"
+"""Condition 3 for N players: starts on which the best assignment of pursuers to evaders
+captures every evader before it reaches the target."""
 OPTIMAL = "benchmarks.scenarios:optimal_time"
-"""The time-optimal capture time against the paper's target-seeking evader."""
+"""The time-optimal capture time against the paper's target-seeking evader(s)."""
 Function = str | Callable[..., Any]
 """A ``"module:function"`` spec, or the function."""
 
 
 def optimal_time(config: GameConfig, start: Start) -> float:
-    """The time-optimal capture time (s; inf if none) from a 1v1 start of the paper's game,
-    the evader seeking the target (``baselines.optimal.solve_start``)."""
-    from baselines.optimal import solve_start
+    """The time-optimal capture time (s; inf if none) from a start of the paper's game, the
+    evaders seeking the target: 1v1, the optimal interception
+    (``baselines.optimal.solve_start``); with more cars, the last capture under the best
+    assignment of pursuers to evaders (``baselines.team.solve_team``)."""
+    if config.n_pursuers == 1 and config.n_evaders == 1:
+        from baselines.optimal import solve_start
 
-    return solve_start(config, start).time
+        return solve_start(config, start).time
+    from baselines.team import solve_team
+
+    return solve_team(config, start).time
 
 
 def load_function(spec: Function) -> Callable[..., Any]:
@@ -90,8 +99,14 @@ class Scenario:
     """The condition every start meets (``twocars.starts.StartFilter``; None: the seeded
     sampler's starts as drawn)."""
     reference: Function | None = None
-    """The solver giving each evaluation start's best capture time, ``f(config, start) ->
-    seconds`` (the metric ``mean_time_ratio``); None: no reference."""
+    """The solver giving each evaluation start's best capture time (of the last evader),
+    ``f(config, start) -> seconds`` (the metric ``mean_time_ratio``); None: no reference."""
+    reference_agent: str | None = None
+    """The agent whose play the reference is (it captures every evader of the scenario's
+    starts at the reference's times; tested), or whose measured times are the yardstick."""
+    reference_note: str = ""
+    """What the reference is, in a sentence the report shows beside the scenario (without a
+    reference: why there is none)."""
     test_start: str | None = None
     """A named start (``twocars.starts.NAMED_STARTS``) whose game each record keeps for the
     trajectory plot; None: none."""
@@ -106,6 +121,11 @@ class Scenario:
                 raise ValueError(f"Scenario.{key} must be a non-empty string")
         if self.role not in ROLES:
             raise ValueError(f"Scenario.role must be one of {ROLES}, got {self.role!r}")
+        if self.reference is not None and self.reference_agent is None:
+            raise ValueError(
+                "Scenario.reference needs its reference_agent: the agent that plays it (the "
+                "benchmark checks it captures on the scenario's starts)"
+            )
         if self.test_start is not None and self.test_start not in NAMED_STARTS:
             raise ValueError(
                 f"Scenario.test_start must be one of {sorted(NAMED_STARTS)}, got {self.test_start!r}"
@@ -156,12 +176,23 @@ class Scenario:
         return [float(solve(config, s)) for s in starts]
 
 
+SCRIPTED_ONLY = (
+    "none: the solver predicts the scripted target-seeking evader, whose optimal times this "
+    "evader need not allow (a learner can beat them: PPO self-play came in at 0.99 of them)"
+)
+TEAM_NOTE = (
+    "the best assignment of pursuers to evaders by their time-optimal interceptions "
+    "(baselines.team): the time of the last capture under it"
+)
 BUILTIN = (
     Scenario(
         "paper_1v1",
         "the paper's game: one pursuer against the target-seeking evader, capturable starts",
         start_filter=CAPTURABLE,
         reference=OPTIMAL,
+        reference_agent="optimal",
+        reference_note="the time-optimal interception of the target-seeking evader "
+        "(baselines.optimal, exact in the game's steps)",
         test_start="paper_test",
         robustness=True,
     ),
@@ -170,7 +201,7 @@ BUILTIN = (
         "the paper's game against a fuzzy actor-critic evader learning at the same time",
         opponent="facl",
         start_filter=CAPTURABLE,
-        reference=OPTIMAL,  # the times against the scripted evader, as a yardstick
+        reference_note=SCRIPTED_ONLY,
     ),
     Scenario(
         "ppo_self_play",
@@ -178,7 +209,7 @@ BUILTIN = (
         opponent="ppo",
         first_opponent="seek_target",
         start_filter=CAPTURABLE,
-        reference=OPTIMAL,  # the times against the scripted evader, as a yardstick
+        reference_note=SCRIPTED_ONLY,
     ),
     Scenario(
         "classic_1v1",
@@ -188,27 +219,40 @@ BUILTIN = (
     ),
     Scenario(
         "pursuit_2v1",
-        "two pursuers (shared parameters) against one target-seeking evader",
+        "two pursuers (shared parameters) against one target-seeking evader, winnable starts",
         overrides={"n_pursuers": 2},
+        start_filter=WINNABLE,
+        reference=OPTIMAL,
+        reference_agent="optimal",
+        reference_note=TEAM_NOTE,
     ),
     Scenario(
         "pursuit_2v1_independent",
-        "two pursuers learning independently (a learner each) against one evader",
+        "two pursuers learning independently (a learner each) against one evader, winnable starts",
         overrides={"n_pursuers": 2},
         independent=True,
+        start_filter=WINNABLE,
+        reference=OPTIMAL,
+        reference_agent="optimal",
+        reference_note=TEAM_NOTE,
     ),
     Scenario(
         "pursuit_3v2",
-        "three pursuers (shared parameters) against two target-seeking evaders",
+        "three pursuers (shared parameters) against two target-seeking evaders, winnable starts",
         overrides={"n_pursuers": 3, "n_evaders": 2},
+        start_filter=WINNABLE,
+        reference=OPTIMAL,
+        reference_agent="optimal",
+        reference_note=TEAM_NOTE,
     ),
     Scenario(
         "paper_1v1_swerve",
         "the paper's game against the swerving evader (it dodges into the pursuer's turning "
-        "circle when close), from the paper's capturable starts; no reference: the solver "
-        "predicts the target-seeking evader",
+        "circle when close), from the paper's capturable starts",
         opponent="swerve",
         start_filter=CAPTURABLE,
+        reference_note="none: the solver predicts the target-seeking evader; against the "
+        "swerving one captures can beat its times",
         test_start="paper_test",
     ),
 )

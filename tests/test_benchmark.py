@@ -322,7 +322,7 @@ def test_independent_learners_and_ppo_self_play(tmp_path):
 
 FIXED_LAWS = ["--suite", "quick", "--agents", "pn,pure_pursuit", "--scenarios",
               "classic_1v1,pursuit_2v1,pursuit_3v2", "--executor", "serial", "--no-progress"]  # fmt: skip
-"""Six cheap runs: fixed laws against the scripted side (no training, no optimal solver)."""
+"""Six cheap runs: fixed laws against the scripted side (no training)."""
 
 
 @pytest.fixture(scope="module")
@@ -350,7 +350,11 @@ def test_records_are_strict_json_with_null_for_a_missing_figure(fixed_sweep):
     assert {r["status"] for r in records} == {"ok"} and len(records) == 6
     for path in (out / "runs").glob("*.json"):
         record = _strict(path.read_text())
-        assert record["metrics"]["mean_time_ratio"] is None  # no optimal times here
+        ratio = record["metrics"]["mean_time_ratio"]
+        if record["spec"]["scenario"] == "classic_1v1":
+            assert ratio is None  # no reference time here
+        else:  # the N-player games' reference: the best assignment's last capture
+            assert ratio >= 1.0 - 1e-9
     report = (out / "report.md").read_text()
     assert "| classic_1v1 | pn | 1 |" in report
     row = next(line for line in report.splitlines() if line.startswith("| classic_1v1 | pn |"))

@@ -19,7 +19,7 @@ from benchmarks.report import csv_text, robustness_table, summarise_runs
 
 FIXED = ["--suite", "quick", "--agents", "pn,pure_pursuit,optimal", "--scenarios", "classic_1v1,pursuit_2v1",
          "--executor", "serial", "--no-progress"]  # fmt: skip
-"""Four cheap runs (fixed laws against the scripted side), an ad-hoc run of the quick suite."""
+"""Five cheap runs (fixed laws against the scripted side), an ad-hoc run of the quick suite."""
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +38,7 @@ def test_the_report_says_what_produced_it_and_defines_its_metrics(swept):
     report = (out / "report.md").read_text()
     for text in (
         "suite: **quick (ad hoc)**",
-        "agents: pn, pure_pursuit",  # optimal: skipped in both
+        "agents: optimal, pn, pure_pursuit",  # optimal: skipped in the classic game
         "scenarios: classic_1v1, pursuit_2v1",
         "seeds: 0",
         "training budget: 40 games",
@@ -59,6 +59,10 @@ def test_the_report_says_what_produced_it_and_defines_its_metrics(swept):
         "**time / optimal**",
         "optimal solver",
         "## Skipped combinations",
+        "## Scenarios and their references",
+        "- **pursuit_2v1**: reference: the best assignment of pursuers to evaders",
+        "played by `optimal`",
+        "`baselines.team:winnable` kept 30 of ",
     ):
         assert text in report, text
     meta = json.loads((out / "metadata.json").read_text())
