@@ -12,6 +12,7 @@ import numpy as np
 from agents.base import PolicyAgent
 from agents.registry import register
 from twocars.config import GameConfig
+from twocars.evasion import evade
 from twocars.observation import index
 from twocars.policies import flee, pure_pursuit, seek_target, turn_toward
 
@@ -108,6 +109,26 @@ class Flee(PolicyAgent):
 
     def make_policy(self, config: GameConfig) -> Any:
         return flee(config)
+
+
+@register("evade")
+class WallAwareEvader(PolicyAgent):
+    """The classic game's strong evader (``twocars.evasion.Evade``): flees along the line of
+    sight, swerves into the pursuer's turning circle when it is within ``trigger`` x that
+    circle's radius, and never leaves the arena on its own (from a viable start,
+    ``twocars.evasion.room_to_stay``)."""
+
+    name = "evade"
+
+    def __init__(self, config: GameConfig, role: str = "evader", trigger: float = 0.75) -> None:
+        self.trigger = float(trigger)
+        super().__init__(config, role)
+
+    def hyperparameters(self) -> dict[str, Any]:
+        return {"trigger": self.trigger}
+
+    def make_policy(self, config: GameConfig) -> Any:
+        return evade(config, self.trigger)
 
 
 @register("swerve")

@@ -4,26 +4,36 @@ same record on any machine."""
 
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 import traceback
-import warnings
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from agents.base import Agent
 from agents.registry import agent_class, make_agent
-from agents.training import TrainingReport, draw_starts, train_online
+from agents.training import TrainingReport, train_online
 from benchmarks.evaluate import play, summarise, time_ratios, trajectory
 from benchmarks.records import run_key
 from benchmarks.scenarios import Scenario, function_name, get_scenario
+from benchmarks.start_sets import StartDraw, draw_start_set, start_set
 from twocars.config import make_config
-from twocars.io import finite_or_none, write_json_atomic
-from twocars.starts import NAMED_STARTS, Start, validate_start
+from twocars.io import finite_or_none
+from twocars.starts import NAMED_STARTS, Start
+
+__all__ = [
+    "DISTURBANCES",
+    "EVAL_SEED",
+    "RunSpec",
+    "StartDraw",
+    "compatible",
+    "draw_start_set",
+    "execute",
+    "self_play",
+    "start_set",
+    "trains",
+]
 
 EVAL_SEED = 2010
 """Seed of every scenario's evaluation starts; training starts use seed 1000 + run seed."""
@@ -66,126 +76,6 @@ class RunSpec:
     def key(self) -> str:
         """What the run computes (the spec without ``cache``), hashed: resume matches on it."""
         return run_key(asdict(self))
-
-
-CACHE_FORMAT = "twocars-starts"
-CACHE_VERSION = 2
-"""2: the cache keeps how many candidates the start filter judged (``StartDraw.tried``)."""
-
-
-@dataclass(frozen=True)
-class StartDraw:
-    """A drawn start set and what its filter cost."""
-
-    starts: list[Start]
-    tried: int
-    """The candidates meeting conditions 1-2 that the scenario's start filter judged (with
-    no filter: the starts drawn). ``len(starts) / tried`` is the share of such starts the
-    filter keeps: with the N-player one, the share the reference wins."""
-
-    def summary(self, scenario: Scenario) -> dict[str, Any]:
-        """The record's ``starts``: the filter, the candidates it judged and kept."""
-        return {
-            "filter": function_name(scenario.start_filter),
-            "tried": self.tried,
-            "kept": len(self.starts),
-        }
-
-
-class _Counted:
-    """A start filter counting the candidates it judges."""
-
-    def __init__(self, accept: Any) -> None:
-        self.accept, self.calls = accept, 0
-
-    def __call__(self, config: Any, start: Start) -> bool:
-        self.calls += 1
-        return bool(self.accept(config, start))
-
-
-def _digest(obj: Any) -> str:
-    text = json.dumps(obj, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()
-
-
-def _plain(starts: list[Start]) -> list[dict[str, list[float]]]:
-    return [{a: [float(v) for v in pose] for a, pose in s.items()} for s in starts]
-
-
-def _cache_header(scenario: Scenario, kind: str, seed: int, n: int) -> dict[str, Any]:
-    """What a start set is drawn for: a cache holding another's is not used."""
-    game = {
-        "config": scenario.config().to_dict(),
-        "start_filter": function_name(scenario.start_filter),
-    }
-    return {
-        "format": CACHE_FORMAT,
-        "version": CACHE_VERSION,
-        "scenario": scenario.name,
-        "kind": kind,
-        "seed": seed,
-        "n": n,
-        "config_hash": _digest(game),
-    }
-
-
-def _read_cache(path: Path, header: dict[str, Any], config: Any) -> StartDraw:
-    """The starts of a cache file, checked against ``header``, its hash and the game
-    (every start through ``validate_start``); ``ValueError`` saying what is wrong."""
-    try:
-        data = json.loads(path.read_bytes().decode("utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ValueError(f"unreadable ({type(err).__name__})") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"not a start-set cache (a {type(data).__name__})")
-    for name, value in header.items():
-        if data.get(name) != value:
-            raise ValueError(f"{name} is {data.get(name)!r}, expected {value!r}")
-    starts = data.get("starts")
-    if not isinstance(starts, list) or len(starts) != header["n"]:
-        count = len(starts) if isinstance(starts, list) else "no"
-        raise ValueError(f"holds {count} starts, expected {header['n']}")
-    checked = [validate_start(config, s) for s in starts]
-    if data.get("starts_hash") != _digest(_plain(checked)):
-        raise ValueError("the starts do not match their hash")
-    tried = data.get("tried")
-    if isinstance(tried, bool) or not isinstance(tried, int) or tried < len(checked):
-        raise ValueError(f"tried is {tried!r}, expected an integer >= {len(checked)}")
-    return StartDraw(checked, tried)
-
-
-def start_set(scenario_name: str, kind: str, seed: int, n: int, cache: str = "") -> list[Start]:
-    """A scenario's training (``kind='train'``) or evaluation starts (``draw_start_set``)."""
-    return draw_start_set(scenario_name, kind, seed, n, cache).starts
-
-
-def draw_start_set(scenario_name: str, kind: str, seed: int, n: int, cache: str = "") -> StartDraw:
-    """A scenario's training (``kind='train'``) or evaluation starts, cached on disk. A cache
-    is used only if it holds the starts drawn for this scenario's game, kind, seed and count
-    (and they match their hash); otherwise it is drawn again, with a warning naming it."""
-    scenario = get_scenario(scenario_name)
-    config = scenario.config()
-    stem = f"{scenario_name.replace(':', '.')}-{kind}-seed{seed}-n{n}"
-    path = Path(cache) / f"{stem}.json" if cache else None
-    header = _cache_header(scenario, kind, seed, n)
-    if path is not None and (path.exists() or path.is_symlink()):
-        try:
-            return _read_cache(path, header, config)
-        except ValueError as err:
-            warnings.warn(f"start cache {path}: {err}; drawing it again", stacklevel=2)
-    accept = scenario.filter()
-    counted = None if accept is None else _Counted(accept)
-    drawn = StartDraw(
-        draw_starts(config, n, seed, counted), n if counted is None else counted.calls
-    )
-    if path is not None:
-        if path.is_dir():
-            raise IsADirectoryError(f"start cache {path} is a directory")
-        plain = _plain(drawn.starts)
-        write_json_atomic(
-            path, {**header, "starts_hash": _digest(plain), "tried": drawn.tried, "starts": plain}
-        )
-    return drawn
 
 
 def compatible(agent: str, scenario: Scenario) -> str | None:
@@ -354,7 +244,7 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
     t0 = time.perf_counter()
     games = play(config, policies(), evaluation)
     metrics: dict[str, Any] = summarise(games, evaders)
-    best = scenario.reference_times(evaluation)
+    best = drawn.reference  # (drawn with the evaluation starts, cached with them)
     ratios = time_ratios(games, best) if best is not None else []
     metrics["mean_time_ratio"] = float(np.mean(ratios)) if ratios else float("nan")
     metrics["eval_wall_time_s"] = time.perf_counter() - t0

@@ -41,15 +41,31 @@ Function = str | Callable[..., Any]
 def optimal_time(config: GameConfig, start: Start) -> float:
     """The time-optimal capture time (s; inf if none) from a start of the paper's game, the
     evaders seeking the target: 1v1, the optimal interception
-    (``baselines.optimal.solve_start``); with more cars, the last capture under the best
-    assignment of pursuers to evaders (``baselines.team.solve_team``)."""
+    (``baselines.optimal.solve_start``); with more cars, the last capture when the ``optimal``
+    agent plays the best assignment of pursuers to evaders (``baselines.team``) in the game
+    (``played_time``). Playing it counts the captures a pursuer makes on its way to
+    another evader, which the assignment's own time (``solve_team(...).time``, an upper
+    bound) does not: without them a team could beat its reference."""
     if config.n_pursuers == 1 and config.n_evaders == 1:
         from baselines.optimal import solve_start
 
         return solve_start(config, start).time
-    from baselines.team import solve_team
+    return played_time(config, start, "optimal")
 
-    return solve_team(config, start).time
+
+def played_time(config: GameConfig, start: Start, agent: str) -> float:
+    """The last capture (s; inf if some evader is not captured) of the game from ``start``
+    in which ``agent`` drives every pursuer against the scripted evaders of the game
+    (``twocars.policies.default_evader``)."""
+    import twocars
+    from agents.loop import play_game
+    from benchmarks.evaluate import game_time
+    from twocars.policies import default_evader
+
+    pursuer = make_agent(agent, config, role="pursuer")
+    evader = default_evader(config)
+    drivers = {a: pursuer if a.startswith("pursuer") else evader for a in config.agents}
+    return game_time(play_game(twocars.parallel_env(config=config), drivers, start))
 
 
 def load_function(spec: Function) -> Callable[..., Any]:
@@ -213,9 +229,15 @@ BUILTIN = (
     ),
     Scenario(
         "classic_1v1",
-        "the classic game of two cars (no target): the evader flees as long as it can",
+        "the classic game of two cars (no target) against the wall-aware evader: it flees "
+        "along the line of sight, swerves into the pursuer's turning circle when it is close "
+        "and never leaves the arena; starts from which it can stay in",
         preset="classic",
-        opponent="flee",
+        opponent="evade",
+        start_filter="twocars.evasion:room_to_stay",
+        reference_note="none: against an evader that reacts, the least capture time is the "
+        "value of a differential game (the game of two cars), which no solver here computes; "
+        "the pursuers compare by capture rate and time (pn's as a yardstick)",
     ),
     Scenario(
         "pursuit_2v1",

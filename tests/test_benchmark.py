@@ -188,7 +188,7 @@ def test_start_cache_survives_corruption(tmp_path):
 
 def _restamp(data: dict) -> dict:
     """A cache whose starts were edited, with its hash made to match again."""
-    from benchmarks.runner import _digest
+    from benchmarks.start_sets import _digest
 
     return {**data, "starts_hash": _digest(data["starts"])}
 
