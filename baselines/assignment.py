@@ -13,9 +13,8 @@ evader (``times[i, j]``, inf where pursuer i cannot capture evader j) and return
 Each step is an assignment problem (``scipy.optimize.linear_sum_assignment``) on a cost
 matrix of 0/1 or times, so the answer is exact for any number of cars, rectangular
 matrices included. One pursuer takes one evader: with fewer pursuers than evaders the rest
-are left unassigned (taking evaders in sequence is not planned); with at least as many
-pursuers as evaders, as in every built-in scenario, nothing is lost by a pursuer taking
-one evader only, for the last capture (the game's time) comes first.
+are left unassigned. ``baselines.team`` also plans routes of two evaders in turn, and uses
+this assignment where there are too many cars to search them.
 """
 
 from __future__ import annotations

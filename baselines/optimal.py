@@ -81,6 +81,24 @@ class Interception:
         return 0.0 if self.kind == CS else -self.sigma
 
 
+def pose_after(
+    config: GameConfig, pose: tuple[float, float, float], plan: Interception, k: int
+) -> tuple[float, float, float]:
+    """The pursuer's pose after k steps of ``plan`` from ``pose`` (``rollouts``' arcs)."""
+    xs, ys = rollouts(config, pose, np.array([k]), plan.turn_steps + 1)
+    side = 0 if plan.sigma > 0 else 1
+    x, y = (
+        float(xs[plan.kind - 1, side, plan.turn_steps, 0]),
+        float(ys[plan.kind - 1, side, plan.turn_steps, 0]),
+    )
+    w, dt = config.pursuer_turn_rate, config.dt
+    turned = min(k, plan.turn_steps)
+    heading = pose[2] + plan.sigma * w * dt * turned
+    if plan.kind == CC:
+        heading -= plan.sigma * w * dt * (k - turned)
+    return x, y, heading
+
+
 def rollouts(
     config: GameConfig, pose: tuple[float, float, float], k: np.ndarray, n_switch: int
 ) -> tuple[np.ndarray, np.ndarray]:

@@ -1,5 +1,5 @@
 """The ``optimal`` pursuer: it plays the reference, the time-optimal interception of the
-paper's evader (``baselines.optimal``) in 1v1, and the best assignment of pursuers to
+paper's evader (``baselines.optimal``) in 1v1, and the pursuers' best routes against the
 evaders (``baselines.team``) with more cars."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import numpy as np
 from agents.base import Agent
 from agents.registry import register
 from baselines.optimal import Interception, evader_path, inside_path, intercept
-from baselines.team import team_plan
+from baselines.team import Route, team_plan
 from twocars.config import GameConfig
 from twocars.observation import index
 from twocars.policies import turn_toward
@@ -30,10 +30,10 @@ class OptimalPursuer(Agent):
 
     1v1, it sees the evader in its observation. With more cars a pursuer observes only its
     nearest evader, so this agent plans on the whole game (``sees_state``: the game loop
-    hands it ``env.state()``, the true poses): the best assignment of pursuers to evaders
-    (``team_plan``), each assigned pursuer flying its interception, every other one the
-    earliest interception it has of any evader (a spare, which cannot delay the game).
-    It re-plans when an evader leaves the game or strays. Driving several cars, it tells
+    hands it ``env.state()``, the true poses): the pursuers' best routes (``team_plan``:
+    each takes one evader, or two in turn, by time-optimal interceptions), a pursuer
+    without a route pursuing the evader it observes. It re-plans when a car leaves the
+    game or an evader strays. Driving several cars, it tells
     them apart by their observed own position."""
 
     name = "optimal"
@@ -64,7 +64,7 @@ class OptimalPursuer(Agent):
         self._plan_k = 0  # the step of the path at which the plan was made
         self._state: np.ndarray | None = None  # N players: the cars' (x, y, heading, alive)
         self._paths: dict[int, tuple[np.ndarray, np.ndarray, bool]] = {}  # evader -> path
-        self._plans: dict[int, Interception] = {}  # pursuer -> its interception
+        self._plans: dict[int, Route] = {}  # pursuer -> its route
 
     def act(self, obs: np.ndarray, explore: bool = False) -> float:
         if self._team_game:
@@ -119,8 +119,8 @@ class OptimalPursuer(Agent):
                 return
 
     def _replan(self) -> None:
-        """Plan from the current state: the best assignment of the live pursuers to the
-        live evaders, a spare pursuer taking its earliest interception."""
+        """Plan from the current state: the best routes of the live pursuers against the
+        live evaders (``baselines.team.team_plan``)."""
         state, n_p = self._state, self.config.n_pursuers
         assert state is not None
         alive = state[:, 3] > 0.5
@@ -134,13 +134,9 @@ class OptimalPursuer(Agent):
             self.config, [poses[i] for i in pursuers], [poses[n_p + j] for j in evaders]
         )
         self._paths = {j: inside_path(self.config, poses[n_p + j]) for j in evaders}
-        assigned = dict(team.pairs)
-        for a, i in enumerate(pursuers):
-            row = team.interceptions[a]
-            if a in assigned:
-                self._plans[i] = row[assigned[a]]
-            elif any(c.capturable for c in row):  # a spare: its earliest interception
-                self._plans[i] = min((c for c in row if c.capturable), key=lambda c: c.steps)
+        for i, route in zip(pursuers, team.routes, strict=True):
+            if route is not None:
+                self._plans[i] = route
 
     def _act_in_team(self, obs: np.ndarray) -> float:
         state = self._state
@@ -154,6 +150,6 @@ class OptimalPursuer(Agent):
         x, y = float(obs[_X]), float(obs[_Y])
         car = min(live, key=lambda i: math.hypot(state[i, 0] - x, state[i, 1] - y))
         plan = self._plans.get(car)
-        if plan is None:  # no evader it can capture: pursuit of the one it observes
+        if plan is None:  # no route of its own: pursuit of the evader it observes
             return turn_toward(float(obs[_EPS]), self.config.pursuer_turn_rate, self.config.dt)
         return plan.steering(self._k)

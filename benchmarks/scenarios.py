@@ -30,8 +30,8 @@ ENTRY_POINT_GROUP = "twocars.scenarios"
 CAPTURABLE = "baselines.optimal:capturable"
 """Condition 3: starts the time-optimal pursuer captures before the evader reaches the target."""
 WINNABLE = "baselines.team:winnable"
-"""Condition 3 for N players: starts on which the best assignment of pursuers to evaders
-captures every evader before it reaches the target."""
+"""Condition 3 for N players: starts on which the pursuers' best routes capture every
+evader before it reaches the target."""
 OPTIMAL = "benchmarks.scenarios:optimal_time"
 """The time-optimal capture time against the paper's target-seeking evader(s)."""
 Function = str | Callable[..., Any]
@@ -42,10 +42,9 @@ def optimal_time(config: GameConfig, start: Start) -> float:
     """The time-optimal capture time (s; inf if none) from a start of the paper's game, the
     evaders seeking the target: 1v1, the optimal interception
     (``baselines.optimal.solve_start``); with more cars, the last capture when the ``optimal``
-    agent plays the best assignment of pursuers to evaders (``baselines.team``) in the game
-    (``played_time``). Playing it counts the captures a pursuer makes on its way to
-    another evader, which the assignment's own time (``solve_team(...).time``, an upper
-    bound) does not: without them a team could beat its reference."""
+    agent plays the pursuers' best routes (``baselines.team``) in the game (``played_time``).
+    Playing them counts the captures a pursuer makes on its way to another evader, which
+    the plan's own time (``solve_team(...).time``, an upper bound) does not."""
     if config.n_pursuers == 1 and config.n_evaders == 1:
         from baselines.optimal import solve_start
 
@@ -197,8 +196,8 @@ SCRIPTED_ONLY = (
     "evader need not allow (a learner can beat them: PPO self-play came in at 0.99 of them)"
 )
 TEAM_NOTE = (
-    "the best assignment of pursuers to evaders by their time-optimal interceptions "
-    "(baselines.team): the time of the last capture under it"
+    "the pursuers' best routes, each taking one evader or two in turn by time-optimal "
+    "interceptions (baselines.team), played by the optimal agent: the time of the last capture"
 )
 BUILTIN = (
     Scenario(

@@ -98,7 +98,33 @@ def test_winnable_accepts_and_rejects_known_starts():
     both = make_config(n_pursuers=2, n_evaders=2)
     team = solve_team(both, TWO_ON_TWO)
     assert np.isfinite(team.times()).any(axis=0).all()  # every evader interceptable by some
-    assert not team.won and not winnable(both, TWO_ON_TWO)  # but not one pursuer each
+    assert not team.won and not winnable(both, TWO_ON_TWO)  # but not both, not even in turn
+
+
+ONE_TAKES_BOTH = {  # a 3v2 evaluation start: pursuer_2 reaches both evaders soonest
+    "pursuer_0": (50.742920943169366, 142.6092444728924, -0.6551560335003792),
+    "pursuer_1": (124.59547389214902, 132.89596232832113, -2.5784516692048762),
+    "pursuer_2": (85.23890302303218, 69.25602305646495, -0.10098262693917892),
+    "evader_0": (136.52398948357796, 82.98295187930242, -1.5071105489022227),
+    "evader_1": (162.036575589996, 50.10316556875327, 2.307788750571264),
+}
+
+
+def test_a_pursuer_takes_two_evaders_in_turn_when_that_ends_the_game_sooner():
+    cfg = make_config(n_pursuers=3, n_evaders=2)
+    team = solve_team(cfg, ONE_TAKES_BOTH)
+    times = team.times()
+    one_each = last_capture(times, best_assignment(times))
+    route = team.routes[2]
+    assert route is not None and route.evaders == (0, 1)
+    assert team.time == route.times[1] < one_each - 2.0  # 2.34 s against 4.41 s
+    assert route.times[0] == times[2, 0]  # the first leg: its earliest capture of evader_0
+    agent = make_agent("optimal", cfg)
+    drivers = {c: agent if c.startswith("pursuer") else make_agent("seek_target", cfg)
+               for c in cfg.agents}  # fmt: skip
+    game = play_game(twocars.parallel_env(config=cfg), drivers, ONE_TAKES_BOTH)
+    assert game_time(game) == pytest.approx(team.time)  # played as planned
+    assert game["outcomes"]["evader_0"]["time"] == pytest.approx(route.times[0])
 
 
 def test_winnable_is_condition_3_in_1v1():
@@ -122,7 +148,7 @@ def test_the_start_set_counts_the_candidates_its_filter_judged(tmp_path):
 
 # ---- the optimal agent in N-player games --------------------------------------------------
 @pytest.mark.parametrize(("n_p", "n_e"), [(2, 1), (3, 2)])
-def test_the_optimal_agent_plays_the_assignment_capturing_by_its_time(n_p, n_e):
+def test_the_optimal_agent_plays_the_team_plan_capturing_by_its_time(n_p, n_e):
     cfg = make_config(n_pursuers=n_p, n_evaders=n_e)
     starts = evaluation_starts(cfg, 10, seed=11, accept=winnable)
     agent = make_agent("optimal", cfg)
@@ -135,8 +161,6 @@ def test_the_optimal_agent_plays_the_assignment_capturing_by_its_time(n_p, n_e):
     planned = [solve_team(cfg, s).time for s in starts]
     assert all(p <= q + 1e-9 for p, q in zip(played, planned, strict=True))  # on time or sooner
     assert played == [optimal_time(cfg, s) for s in starts]  # the scenarios' reference
-    if n_e == 2:  # a pursuer flying to one evader catches the other on its way: sooner
-        assert any(p < q - 1e-9 for p, q in zip(played, planned, strict=True))
 
 
 def test_the_n_player_optimal_agent_needs_the_games_state():

@@ -60,7 +60,7 @@ def test_the_report_says_what_produced_it_and_defines_its_metrics(swept):
         "optimal solver",
         "## Skipped combinations",
         "## Scenarios and their references",
-        "- **pursuit_2v1**: reference: the best assignment of pursuers to evaders",
+        "- **pursuit_2v1**: reference: the pursuers' best routes",
         "played by `optimal`",
         "`baselines.team:winnable` kept 30 of ",
     ):

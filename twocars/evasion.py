@@ -22,7 +22,8 @@ the plan that made the pose viable remains one after the step, so from a viable 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -40,23 +41,24 @@ HORIZON = 60
 
 
 def room(
-    x: np.ndarray | float,
-    y: np.ndarray | float,
-    heading: np.ndarray | float,
-    radius: float,
-    inner: tuple[float, float, float, float],
-) -> np.ndarray:
+    x: Any, y: Any, heading: Any, radius: float, inner: tuple[float, float, float, float]
+) -> Any:
     """How far inside ``inner`` (x_min, y_min, x_max, y_max: the arena shrunk by the turning
     radius and a margin) the centre of the better of a car's two full-turn circles lies, px
-    (< 0: neither fits), for poses given as floats or arrays."""
+    (< 0: neither fits), for poses given as floats (a float, with ``math``) or arrays."""
     x0, y0, x1, y1 = inner
+    if isinstance(heading, float | int):
+        s, c = math.sin(heading), math.cos(heading)
+        return max(
+            min(cx - x0, x1 - cx, cy - y0, y1 - cy)
+            for cx, cy in ((x - radius * s, y + radius * c), (x + radius * s, y - radius * c))
+        )
     s, c = np.sin(heading), np.cos(heading)
-    best = None
-    for side in (1.0, -1.0):
-        cx, cy = x - side * radius * s, y + side * radius * c
-        fit = np.minimum(np.minimum(cx - x0, x1 - cx), np.minimum(cy - y0, y1 - cy))
-        best = fit if best is None else np.maximum(best, fit)
-    return np.asarray(best)
+    fit = [
+        np.minimum(np.minimum(cx - x0, x1 - cx), np.minimum(cy - y0, y1 - cy))
+        for cx, cy in ((x - radius * s, y + radius * c), (x + radius * s, y - radius * c))
+    ]
+    return np.maximum(*fit)
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,25 @@ class Evade:
     margin: float
     """Least distance kept between the car's centre and a wall, px (its radius and more)."""
     trigger: float = 0.75
+    _arcs: tuple[np.ndarray, np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # each steering of STEERINGS held k = 1 .. HORIZON steps, in the car's own frame
+        # (along its heading, to its left): the poses of the exact arcs of Eqs 19-20 (which
+        # twocars.rules.arc_velocity lands on) and their two full-turn circles' centres,
+        # rotated to a heading by two products each
+        w = STEERINGS[:, None] * self.turn_rate
+        t = np.arange(1, HORIZON + 1)[None, :] * self.dt
+        turn = w * t
+        safe = np.where(w == 0.0, 1.0, w)
+        along = np.where(w == 0.0, self.speed * t, self.speed * np.sin(turn) / safe)
+        left = np.where(w == 0.0, 0.0, self.speed * (1.0 - np.cos(turn)) / safe)
+        r = self.radius
+        table = [along, left]
+        for side in (1.0, -1.0):  # a circle's centre: r to the side of the pose's heading
+            table += [along - side * r * np.sin(turn), left + side * r * np.cos(turn)]
+        along_left = (np.ascontiguousarray(table[0::2]), np.ascontiguousarray(table[1::2]))
+        object.__setattr__(self, "_arcs", (*along_left, turn))
 
     @property
     def radius(self) -> float:
@@ -98,50 +119,64 @@ class Evade:
         wish = turn_toward(wrap(th - math.atan2(aim[1] - y, aim[0] - x)), self.turn_rate, self.dt)
         return self.inside(x, y, th, wish)
 
-    def arcs(self, x: float, y: float, heading: float, steps: int) -> tuple[np.ndarray, ...]:
-        """Poses after k = 1 .. ``steps`` steps of each steering of ``STEERINGS`` held (rows):
-        the exact arcs of Eqs 19-20 (``twocars.rules.arc_velocity`` lands on them)."""
-        w = STEERINGS[:, None] * self.turn_rate
-        t = np.arange(1, steps + 1)[None, :] * self.dt
-        h = heading + w * t
-        safe = np.where(w == 0.0, 1.0, w)
-        turning = w != 0.0
-        xs = np.where(turning, x + self.speed * (np.sin(h) - math.sin(heading)) / safe,
-                      x + self.speed * t * math.cos(heading))  # fmt: skip
-        ys = np.where(turning, y - self.speed * (np.cos(h) - math.cos(heading)) / safe,
-                      y + self.speed * t * math.sin(heading))  # fmt: skip
-        return xs, ys, h
+    def poses(self, x: Any, y: Any, heading: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The poses reached from poses (x, y, heading) (floats, or arrays of shape (m,)) by
+        each steering of ``STEERINGS`` held k = 1 .. ``HORIZON`` steps: (m, 9, HORIZON)."""
+        xs, ys = self._world(x, y, heading)
+        h = np.asarray(heading, dtype=np.float64).reshape(-1, 1, 1)
+        return xs[0], ys[0], h + self._arcs[2]
+
+    def _world(self, x: Any, y: Any, heading: Any) -> tuple[np.ndarray, np.ndarray]:
+        """The frame table of ``__post_init__`` placed at the poses: x and y of (arc pose,
+        left circle's centre, right circle's centre) x (m, 9, HORIZON)."""
+        along, left, _ = self._arcs
+        if isinstance(heading, float | int):  # one pose: products with floats
+            c, s = math.cos(heading), math.sin(heading)
+            return (x + c * along - s * left)[:, None], (y + s * along + c * left)[:, None]
+        px, py, h = (np.asarray(v, dtype=np.float64).reshape(1, -1, 1, 1) for v in (x, y, heading))
+        hc, hs = np.cos(h), np.sin(h)
+        along, left = along[:, None], left[:, None]
+        return px + hc * along - hs * left, py + hs * along + hc * left
+
+    def viable_many(self, x: Any, y: Any, heading: Any) -> np.ndarray:
+        """``viable`` of each of m poses (arrays of shape (m,)) at once."""
+        now = np.asarray(room(x, y, heading, self.radius, self.inner) >= 0.0).reshape(-1)
+        xs, ys = self._world(x, y, heading)
+        x0, y0, x1, y1 = self.arena
+        m = self.margin
+        px, py = xs[0], ys[0]
+        out = (px < x0 + m) | (px > x1 - m) | (py < y0 + m) | (py > y1 - m)
+        i0, j0, i1, j1 = self.inner
+        cx, cy = xs[1:], ys[1:]
+        fits = ((cx >= i0) & (cx <= i1) & (cy >= j0) & (cy <= j1)).any(0)
+        first_out = np.where(out.any(-1), out.argmax(-1), HORIZON)
+        first_fit = np.where(fits.any(-1), fits.argmax(-1), HORIZON)
+        return now | (first_fit < first_out).any(-1)
 
     def viable(self, x: float, y: float, heading: float) -> bool:
         """Whether the pose has room, or reaches room by one held steering of ``STEERINGS``
         within ``HORIZON`` steps, every pose on the way inside the walls (with the margin)."""
         if room(x, y, heading, self.radius, self.inner) >= 0.0:
             return True
-        xs, ys, hs = self.arcs(x, y, heading, HORIZON)
-        x0, y0, x1, y1 = self.arena
-        m = self.margin
-        out = (xs < x0 + m) | (xs > x1 - m) | (ys < y0 + m) | (ys > y1 - m)
-        fits = room(xs, ys, hs, self.radius, self.inner) >= 0.0
-        first_out = np.where(out.any(1), out.argmax(1), HORIZON)
-        first_fit = np.where(fits.any(1), fits.argmax(1), HORIZON)
-        return bool((first_fit < first_out).any())
+        return bool(self.viable_many(x, y, heading)[0])
 
     def inside(self, x: float, y: float, heading: float, wish: float) -> float:
         """The steering nearest ``wish`` after which the car is still ``viable`` (from a
         pose that is not, the one leaving it the most room)."""
         if self.viable(*self.step(x, y, heading, wish)):
             return wish
-        xs, ys, hs = self.arcs(x, y, heading, 1)
-        for k in np.argsort(np.abs(STEERINGS - wish), kind="stable"):
-            if self.viable(float(xs[k, 0]), float(ys[k, 0]), float(hs[k, 0])):
-                return float(STEERINGS[k])
-        fit = room(xs[:, 0], ys[:, 0], hs[:, 0], self.radius, self.inner)
-        return float(STEERINGS[int(np.argmax(fit))])
+        xs, ys, hs = self.poses(x, y, heading)  # every steering's next pose: column 0
+        nx, ny, nh = xs[0, :, 0], ys[0, :, 0], hs[0, :, 0]
+        ok = self.viable_many(nx, ny, nh)
+        if ok.any():
+            near = np.where(ok, np.abs(STEERINGS - wish), np.inf)
+            return float(STEERINGS[int(np.argmin(near))])
+        return float(STEERINGS[int(np.argmax(room(nx, ny, nh, self.radius, self.inner)))])
 
     def step(
         self, x: float, y: float, heading: float, steering: float
     ) -> tuple[float, float, float]:
-        """The pose one step on, ``steering`` held (the arc of ``arcs``)."""
+        """The pose one step on, ``steering`` held (the arcs of ``poses``)."""
         w = steering * self.turn_rate
         h = heading + w * self.dt
         if w == 0.0:
