@@ -142,36 +142,43 @@ class Evade:
         """``viable`` of each of m poses (arrays of shape (m,)) at once."""
         now = np.asarray(room(x, y, heading, self.radius, self.inner) >= 0.0).reshape(-1)
         xs, ys = self._world(x, y, heading)
+        return now | self._reaches_room(xs, ys).reshape(-1)
+
+    def _reaches_room(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """From ``_world``'s table: whether some held steering reaches a pose whose circle
+        fits before any pose on the way is outside the walls (with the margin)."""
         x0, y0, x1, y1 = self.arena
         m = self.margin
-        px, py = xs[0], ys[0]
-        out = (px < x0 + m) | (px > x1 - m) | (py < y0 + m) | (py > y1 - m)
         i0, j0, i1, j1 = self.inner
-        cx, cy = xs[1:], ys[1:]
-        fits = ((cx >= i0) & (cx <= i1) & (cy >= j0) & (cy <= j1)).any(0)
-        first_out = np.where(out.any(-1), out.argmax(-1), HORIZON)
-        first_fit = np.where(fits.any(-1), fits.argmax(-1), HORIZON)
-        return now | (first_fit < first_out).any(-1)
+        out = (np.abs(xs[0] - (x0 + x1) / 2) > (x1 - x0) / 2 - m) | (
+            np.abs(ys[0] - (y0 + y1) / 2) > (y1 - y0) / 2 - m
+        )
+        fits = (np.abs(xs[1:] - (i0 + i1) / 2) <= (i1 - i0) / 2) & (
+            np.abs(ys[1:] - (j0 + j1) / 2) <= (j1 - j0) / 2
+        )
+        ahead = ~np.logical_or.accumulate(out, axis=-1)  # not outside yet, up to step k
+        return np.asarray((fits.any(0) & ahead).any(axis=(-2, -1)))
 
     def viable(self, x: float, y: float, heading: float) -> bool:
         """Whether the pose has room, or reaches room by one held steering of ``STEERINGS``
         within ``HORIZON`` steps, every pose on the way inside the walls (with the margin)."""
         if room(x, y, heading, self.radius, self.inner) >= 0.0:
             return True
-        return bool(self.viable_many(x, y, heading)[0])
+        return bool(self._reaches_room(*self._world(x, y, heading)).any())
 
     def inside(self, x: float, y: float, heading: float, wish: float) -> float:
         """The steering nearest ``wish`` after which the car is still ``viable`` (from a
         pose that is not, the one leaving it the most room)."""
         if self.viable(*self.step(x, y, heading, wish)):
             return wish
-        xs, ys, hs = self.poses(x, y, heading)  # every steering's next pose: column 0
-        nx, ny, nh = xs[0, :, 0], ys[0, :, 0], hs[0, :, 0]
-        ok = self.viable_many(nx, ny, nh)
-        if ok.any():
-            near = np.where(ok, np.abs(STEERINGS - wish), np.inf)
-            return float(STEERINGS[int(np.argmin(near))])
-        return float(STEERINGS[int(np.argmax(room(nx, ny, nh, self.radius, self.inner)))])
+        order = np.argsort(np.abs(STEERINGS - wish), kind="stable")
+        nearest = [float(STEERINGS[k]) for k in order]
+        for u in nearest:  # one at a time: the nearest are the likeliest
+            if self.viable(*self.step(x, y, heading, u)):
+                return u
+        return max(
+            nearest, key=lambda u: room(*self.step(x, y, heading, u), self.radius, self.inner)
+        )
 
     def step(
         self, x: float, y: float, heading: float, steering: float
