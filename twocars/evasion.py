@@ -5,10 +5,11 @@ The pursuer is faster (19.8 against 11.2 px/s) and the evader more agile (turnin
 49 against 101 px). Far from the pursuer the evader flees along the line of sight; once the
 pursuer is within ``trigger`` x its turning radius it swerves, turning at full rate toward
 the centre of the pursuer's turning circle on its own side: a point the pursuer cannot
-reach without a detour (the homicidal chauffeur's escape, Isaacs 1965). With its capture
+reach without a detour (the homicidal chauffeur's escape, Isaacs 1965). With a capture
 distance of a tenth of its turning radius and this speed ratio, the homicidal chauffeur
-cannot force capture in open space (Isaacs' condition l/R > sqrt(1 - g^2) + asin(g) - 1
-with g = 0.57: 0.10 against 0.43); here the walls are what the pursuer can use.
+could not force capture in open space of an evader that turns at will (Isaacs' condition
+l/R > sqrt(1 - g^2) + asin(g) - 1 with g = 0.57: 0.10 against 0.43); here the evader
+turns on a 49 px circle, and the walls are what the pursuer can use.
 
 The walls: the evader never leaves the arena on its own. A pose has ``room`` when one of
 its two full-turn circles fits inside the walls (kept ``margin`` away): turning on it keeps
@@ -30,6 +31,7 @@ import numpy as np
 from twocars.config import GameConfig
 from twocars.observation import index, wrap
 from twocars.policies import turn_toward
+from twocars.starts import Start
 
 _X, _Y, _H, _XR, _YR, _PSI, _D = (
     int(i) for i in index("x", "y", "heading", "x_rel", "y_rel", "psi", "distance")
@@ -205,7 +207,7 @@ def evade(config: GameConfig, trigger: float = 0.75) -> Evade:
     )  # fmt: skip
 
 
-def room_to_stay(config: GameConfig, start: dict[str, tuple[float, float, float]]) -> bool:
+def room_to_stay(config: GameConfig, start: Start) -> bool:
     """A start filter: every evader starts ``viable``, so that ``Evade`` never leaves the
     arena (a start heading into a wall too close to turn away is no game)."""
     law = evade(config)
