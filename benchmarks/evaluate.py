@@ -110,8 +110,8 @@ def trajectory(
 
 
 def game_time(game: GameRecord) -> float:
-    """When the pursuers won ``game``: the time of its last capture (s); inf when some
-    evader was not captured."""
+    """When the pursuers won ``game`` (played to its end: every car's ending recorded): the
+    time of its last capture (s); inf when some evader was not captured."""
     endings = [e for car, e in game["outcomes"].items() if car.startswith("evader")]
     if not endings or any(e["outcome"] != "captured" for e in endings):
         return float("inf")
