@@ -16,8 +16,9 @@ What an agent can do is declared, as class attributes checked when the class is 
 (``check_declarations``), never probed for: ``training`` (``"none"``, ``"online"``: ``learn``
 inside the game loop, or ``"own"``: ``train``), ``batched`` (``batch`` is an array version of
 ``act``), ``needs_opponent`` (``"any"`` or ``"scripted"``), ``benchmark_roles`` (the sides
-the benchmark's suites play it on) and ``sees_state`` (it plans on the game's global state,
-handed to ``see_state``). ``agents.registry.register`` makes a class available by
+the benchmark's suites play it on), ``sees_state`` (it plans on the game's global state,
+handed to ``see_state``) and ``converged`` (its budget and settings on the benchmark's
+converged track, ``agents.tracks``). ``agents.registry.register`` makes a class available by
 name, the only way an agent is registered.
 
 Saved agents are an ``.npz`` of plain arrays plus a JSON header (``agents.files``), read
@@ -36,7 +37,7 @@ import json
 import os
 import types
 import typing
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -54,6 +55,7 @@ from agents.files import (
     array_kinds,
     read_agent_file,
 )
+from agents.tracks import TRACKS, Converged, check_tracks
 from twocars.config import GameConfig
 from twocars.io import write_bytes_atomic
 from twocars.observation import NAMES
@@ -116,6 +118,13 @@ class Agent:
     planner): the game loop (``agents.loop.play_game``) hands it ``env.state()`` through
     ``see_state`` after the reset and after every step, before the cars act. The batched
     arenas hand no state, so such an agent is not ``batched``."""
+    benchmark_tracks: ClassVar[tuple[str, ...]] = TRACKS
+    """The tracks the benchmark's suites play it on (``agents.tracks.TRACKS``); e.g. an
+    agent whose paper-track run would repeat another's declares ``("converged",)``."""
+    converged: ClassVar[Converged | None] = None
+    """Its converged-track budget (env-steps) and tuned hyper-parameters
+    (``agents.tracks.Converged``); only an agent with its own loop (``training = "own"``,
+    whose ``train`` takes ``env_steps``) declares one. None: the paper track only."""
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -171,12 +180,22 @@ class Agent:
         starts: Sequence[Start] = (),
         seed: int = 0,
         progress: bool = False,
+        *,
+        env_steps: int | None = None,
+        evaluate: Callable[[Agent], dict[str, Any]] | None = None,
+        evaluate_every: int = 0,
     ) -> TrainingReport:
         """Train in the agent's own loop (``training = "own"``) for ``games`` games, driving
         every car of its role against ``opponents`` (car -> policy: a scripted law or another
         agent, which acts greedily), from ``starts`` in order, then from a sampler seeded with
         ``seed`` (or by the agent's own seed); a progress bar if ``progress``. Returns what it
-        cost and how its games ended (``agents.training.TrainingReport``)."""
+        cost and how its games ended (``agents.training.TrainingReport``).
+
+        ``env_steps``: the budget in env-steps instead (``games`` is then ignored; the
+        converged track's). ``evaluate(agent)`` every ``evaluate_every`` env-steps adds a
+        point to the report's learning curve (with ``games``, ``env_steps`` and
+        ``wall_time_s``, the training time so far, evaluations excluded); evaluating
+        changes nothing the training does (the agent's generators are not touched)."""
         raise NotImplementedError(
             f"{self.name} has no training loop of its own (training={self.training!r})"
         )
@@ -313,6 +332,7 @@ def check_declarations(cls: type[Agent]) -> None:
         raise TypeError(
             f"{where} declares sees_state and batched: the batched arenas hand no state"
         )
+    check_tracks(where, cls.benchmark_tracks, cls.converged, cls.training)
     for declared, method in (
         (cls.training == "online", "learn"),
         (cls.training == "own", "train"),

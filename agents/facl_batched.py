@@ -26,19 +26,22 @@ Registered as ``facl_batched`` (the inputs of ``facl_improved``).
 
 from __future__ import annotations
 
+import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 from tqdm.auto import tqdm
 
+from agents.base import Agent
 from agents.facl import ImprovedFACL
 from agents.registry import register
-from agents.training import TrainingReport, draw_starts
+from agents.tracks import Converged
+from agents.training import Checkpoints, TrainingReport, check_budget, draw_starts
 from twocars.config import GameConfig
 from twocars.policies import Policy
-from twocars.starts import Start
+from twocars.starts import Start, StartPool
 
 
 @register("facl_batched")
@@ -47,6 +50,16 @@ class BatchedFACL(ImprovedFACL):
 
     name = "facl_batched"
     training = "own"  # its batched loop (``train``); it still has the online ``learn``
+    converged = Converged(
+        env_steps=1_200_000,
+        hyperparameters={"beta": 0.003, "sigma": 0.1},
+        measured="TBD",
+    )
+    """The converged track: 1.2M env-steps (about 19,000 games) on 64 arenas, with a smaller
+    actor rate (beta 0.003, not 0.01) and exploration noise (sigma 0.1, not 0.2): the
+    paper's rates keep the actor moving by as much as it learns once it is good (the
+    capture rate swings between 0.86 and 0.91 from 100k env-steps on); the smaller ones
+    let it settle."""
 
     def __init__(
         self,
@@ -77,9 +90,16 @@ class BatchedFACL(ImprovedFACL):
         starts: Sequence[Start] = (),
         seed: int = 0,
         progress: bool = False,
+        *,
+        env_steps: int | None = None,
+        evaluate: Callable[[Agent], dict[str, Any]] | None = None,
+        evaluate_every: int = 0,
     ) -> TrainingReport:
         """Play ``games`` games from ``starts`` (then from the sampler seeded with ``seed``),
-        ``arenas`` at a time, driving every car of the agent's role, learning every step."""
+        ``arenas`` at a time, driving every car of the agent's role, learning every step;
+        with ``env_steps``, until that many env-steps are played (the games then in play
+        stop there). ``evaluate`` every ``evaluate_every`` env-steps: the learning curve
+        (``Agent.train``)."""
         from twocars.batch import BatchGame
         from twocars.outcomes import OUTCOMES
         from twocars.policies import steer_many
@@ -92,21 +112,38 @@ class BatchedFACL(ImprovedFACL):
         if missing:
             raise ValueError(f"no policy for the scripted agents {missing}")
         laws = [opponents[names[k]] for k in others]
+        check_budget(games, env_steps)
         report = TrainingReport()
-        starts = list(starts[:games])
-        if len(starts) < games:
-            t0 = time.perf_counter()
-            starts += draw_starts(cfg, games - len(starts), seed)
-            report.starts_time_s = time.perf_counter() - t0
+        if env_steps is not None:  # games without end: starts drawn as they are needed
+            games = sys.maxsize
+            pool = StartPool(cfg, np.random.default_rng(seed), 4 * self.arenas)
+            starts = list(starts)
+        else:
+            pool = None
+            starts = list(starts[:games])
+            if len(starts) < games:
+                t0 = time.perf_counter()
+                starts += draw_starts(cfg, games - len(starts), seed)
+                report.starts_time_s = time.perf_counter() - t0
+        if games == 0:
+            return report
+
+        def next_starts(first: int, count: int) -> list[Start]:
+            given = starts[first : first + count]
+            if pool is not None and len(given) < count:
+                given = given + pool.take_starts(count - len(given))
+            return given
+
         n = min(self.arenas, games)
         game = BatchGame(cfg, n)
-        game.reset(starts[:n])
+        game.reset(next_starts(0, n))
         given = n
         playing = np.ones(n, dtype=bool)  # arenas holding a game (not idle at the end)
         obs = game.observe()
-        bar = tqdm(total=games, desc=f"training {self.name}", disable=not progress, leave=False)
-        t0 = time.perf_counter()
-        while report.games < games:
+        total = games if env_steps is None else env_steps
+        bar = tqdm(total=total, desc=f"training {self.name}", disable=not progress, leave=False)
+        clock = Checkpoints(self, report, evaluate, evaluate_every)
+        while report.games < games and (env_steps is None or report.env_steps < env_steps):
             live = game.alive[:, mine]  # (n, mine) cars driven, still playing
             rows = obs[:, mine][live]  # (m, SIZE)
             rules, phi = self.rules_batch(rows)
@@ -119,7 +156,8 @@ class BatchedFACL(ImprovedFACL):
             if others:
                 steering[:, others] = steer_many(laws, obs[:, others], game.alive[:, others])
             next_obs, rewards, terminated, _, outcome = game.step(steering)
-            report.env_steps += int(live.any(axis=1).sum())
+            played = int(live.any(axis=1).sum())
+            report.env_steps += played
             after = next_obs[:, mine][live]
             eq45 = p.reward == "eq45"  # Eqs 42-45 from the observed distances
             r = self._eq45.batch(rows, after) if eq45 else rewards[:, mine][live]
@@ -130,17 +168,18 @@ class BatchedFACL(ImprovedFACL):
             for _ in done.tolist():  # a finished game: count it (the schedule's clock)
                 report.games += 1
                 self.end_game()
-            bar.update(len(done))
+            bar.update(len(done) if env_steps is None else played)
             fresh = done[: max(0, games - given)]
             playing[done[len(fresh) :]] = False  # no start left for these
             if len(fresh):
-                game.reset(starts[given : given + len(fresh)], mask=np.isin(np.arange(n), fresh))
+                game.reset(next_starts(given, len(fresh)), mask=np.isin(np.arange(n), fresh))
                 given += len(fresh)
             obs = next_obs
             if len(fresh):
                 obs[fresh] = game.observe(fresh)
+            clock.check()
         bar.close()
-        report.wall_time_s = time.perf_counter() - t0
+        report.wall_time_s = clock.elapsed()
         return report
 
     def update(

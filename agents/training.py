@@ -44,6 +44,82 @@ class TrainingReport:
         return asdict(self)
 
 
+TRAINING_REWARDS = ("capture_reward", "loss_reward", "reward_far", "step_reward_weight")
+"""The game's reward fields a learner may change for its own training games
+(``training_config``): the rewards it learns from, never the game it is evaluated in."""
+
+
+def training_config(config: GameConfig, rewards: Mapping[str, Any] | None) -> GameConfig:
+    """``config`` with the reward fields of ``rewards`` changed (``TRAINING_REWARDS`` only:
+    the game itself, its cars, arena and rules, stays the one evaluated). E.g.
+    ``{"step_reward_weight": 0.0}`` leaves the terminal terms alone (``{"reward_far": 20.0}``
+    nearly so: Eq. 45 zero beyond 20 px): discounted, they reward the earliest capture."""
+    if not rewards:
+        return config
+    if not isinstance(rewards, Mapping):
+        raise ValueError(f"the training rewards must be a dict, got {rewards!r}")
+    unknown = sorted(set(rewards) - set(TRAINING_REWARDS))
+    if unknown:
+        raise ValueError(
+            f"training rewards may change only {list(TRAINING_REWARDS)}, got {unknown}"
+        )
+    return config.replace(**rewards)
+
+
+class Checkpoints:
+    """The learning curve of an agent's own loop (``Agent.train``'s ``evaluate`` every
+    ``evaluate_every`` env-steps) and its training clock, evaluations excluded.
+
+        clock = Checkpoints(agent, report, evaluate, evaluate_every)
+        ...  # each step of the loop:
+        report.env_steps += played
+        clock.check()  # a curve point when a multiple of evaluate_every is passed
+        ...
+        report.wall_time_s = clock.elapsed()
+    """
+
+    def __init__(
+        self,
+        agent: Agent,
+        report: TrainingReport,
+        evaluate: Callable[[Agent], dict[str, Any]] | None,
+        every: int,
+    ) -> None:
+        if isinstance(every, bool) or not isinstance(every, int) or every < 0:
+            raise ValueError(f"evaluate_every must be an integer >= 0, got {every!r}")
+        self.agent, self.report, self.evaluate = agent, report, evaluate
+        self.every = every if evaluate is not None else 0
+        self.next = self.every
+        self._t0 = time.perf_counter()
+        self._paused = 0.0
+
+    def elapsed(self) -> float:
+        """Training time so far, s (evaluations excluded)."""
+        return time.perf_counter() - self._t0 - self._paused
+
+    def check(self, env_steps: int | None = None) -> None:
+        """Add a curve point if ``env_steps`` (default: the report's) passed the next
+        multiple of ``every``."""
+        steps = self.report.env_steps if env_steps is None else env_steps
+        if not self.every or steps < self.next or self.evaluate is None:
+            return
+        self.next = (steps // self.every + 1) * self.every
+        point = {"games": self.report.games, "env_steps": steps, "wall_time_s": self.elapsed()}
+        t0 = time.perf_counter()
+        figures = self.evaluate(self.agent)
+        self._paused += time.perf_counter() - t0
+        self.report.curve.append({**point, **figures})
+
+
+def check_budget(games: int, env_steps: int | None) -> None:
+    """``ValueError`` for a training budget that is not one (``Agent.train``'s)."""
+    if env_steps is None:
+        if isinstance(games, bool) or not isinstance(games, int) or games < 0:
+            raise ValueError(f"games must be an integer >= 0, got {games!r}")
+    elif isinstance(env_steps, bool) or not isinstance(env_steps, int) or env_steps < 1:
+        raise ValueError(f"env_steps must be an integer >= 1 (or None), got {env_steps!r}")
+
+
 def draw_starts(
     config: GameConfig,
     n: int,

@@ -24,8 +24,7 @@
 from __future__ import annotations
 
 import os
-import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, cast
 
 import gymnasium as gym
@@ -33,7 +32,8 @@ import numpy as np
 
 from agents.base import Agent, AgentFileError, ArraySpec
 from agents.registry import register
-from agents.training import TrainingReport
+from agents.tracks import Converged
+from agents.training import Checkpoints, TrainingReport, check_budget, training_config
 from baselines.ppo_format import (
     ACTIVATIONS,
     MAX_PARAMETERS,
@@ -41,6 +41,7 @@ from baselines.ppo_format import (
     POLICY_KWARGS,
     PPO_KWARGS,
     check_ppo_kwargs,
+    check_spans,
     is_int,
     load_model_arrays,
     model_arrays,
@@ -50,7 +51,7 @@ from baselines.ppo_format import (
     sb3_ppo_kwargs,
 )
 from twocars.config import GameConfig
-from twocars.observation import SIZE, bounds
+from twocars.observation import NAMES, SIZE, Normalizer, bounds
 from twocars.policies import Policy
 from twocars.single_agent import SingleAgentView
 from twocars.starts import Start
@@ -71,18 +72,17 @@ BATCHED_FROM = 32
 
 
 class Scaled(gym.ObservationWrapper):
-    """Observations divided by the bounds' half-widths, centred: every entry in [-1, 1]."""
+    """Observations divided by the bounds' half-widths, centred: every entry in [-1, 1]
+    (or by the map ``normalize``: ``twocars.observation.Normalizer``)."""
 
-    def __init__(self, env: gym.Env) -> None:
+    def __init__(self, env: gym.Env, normalize: Normalizer | None = None) -> None:
         super().__init__(env)
         space = cast(gym.spaces.Box, env.observation_space)
-        low, high = space.low, space.high
-        self._centre = (high + low) / 2
-        self._scale = (high - low) / 2
-        self.observation_space = gym.spaces.Box(-1.0, 1.0, low.shape, np.float32)
+        self._normalize = normalize or Normalizer(space.low, space.high)
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, space.low.shape, np.float32)
 
     def observation(self, obs: np.ndarray) -> np.ndarray:
-        return ((obs - self._centre) / self._scale).astype(np.float32)
+        return self._normalize(obs)
 
 
 class CycleStarts(gym.Wrapper):
@@ -99,6 +99,22 @@ class CycleStarts(gym.Wrapper):
         return self.env.reset(seed=seed, options=options)
 
 
+def _curve_callback(report: TrainingReport, clock: Checkpoints, count_games: bool) -> Any:
+    """An SB3 callback feeding ``clock`` the env-steps played after every step of the
+    envs and, if ``count_games``, counting the games finished into ``report``."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Curve(BaseCallback):
+        def _on_step(self) -> bool:
+            if count_games:
+                report.games += int(np.sum(self.locals["dones"]))
+            report.env_steps = int(self.num_timesteps)
+            clock.check()
+            return True
+
+    return Curve()
+
+
 @register("ppo")
 class PPOAgent(Agent):
     """PPO (SB3) as a benchmark agent: trains through its own loop (``train``)."""
@@ -107,6 +123,22 @@ class PPOAgent(Agent):
     training = "own"  # SB3's loop
     batched = True
     benchmark_roles = ("pursuer", "evader")  # it learns either side
+    converged = Converged(
+        env_steps=3_000_000,
+        hyperparameters={
+            "n_envs": 64,
+            "vec_env": "batched",
+            "rewards": {"step_reward_weight": 0.0},
+            "obs_spans": {"los_rate": 0.2, "eps_dot": 0.5},
+            "ppo_kwargs": {
+                "n_steps": 256,
+                "batch_size": 1024,
+                "n_epochs": 5,
+                "learning_rate": 0.0005,
+            },
+        },
+        measured="TBD",
+    )
 
     def __init__(
         self,
@@ -118,6 +150,8 @@ class PPOAgent(Agent):
         torch_threads: int = 1,
         ppo_kwargs: dict[str, Any] | None = None,
         vec_env: str = "auto",
+        rewards: dict[str, Any] | None = None,
+        obs_spans: dict[str, float] | None = None,
     ) -> None:
         super().__init__(config, role)
         reason = self.unsupported(config, role)
@@ -142,10 +176,15 @@ class PPOAgent(Agent):
         if vec_env == "auto":
             vec_env = "batched" if self.n_envs >= BATCHED_FROM else "dummy"
         self.vec_env = "dummy" if config.realistic else vec_env  # batched: the ideal game
+        self.rewards = dict(rewards or {})
+        self._train_config = training_config(config, self.rewards)  # checks them
         self.model: Any = None
         self._blank: Any = None  # the net ``array_specs`` built for ``load_arrays``
+        self.obs_spans = check_spans(obs_spans or {})
         low, high = bounds(config)
         self._centre, self._scale = (high + low) / 2, (high - low) / 2
+        for name, half_width in self.obs_spans.items():
+            self._scale[NAMES.index(name)] = half_width
 
     @classmethod
     def unsupported(cls, config: GameConfig, role: str) -> str | None:
@@ -164,6 +203,8 @@ class PPOAgent(Agent):
             "torch_threads": self.torch_threads,
             "ppo_kwargs": self.ppo_kwargs,
             "vec_env": self.vec_env,
+            "rewards": self.rewards,
+            "obs_spans": self.obs_spans,
         }
 
     def _make_vec_env(self, opponents: Mapping[str, Policy] | None, starts: Sequence[Start]):
@@ -175,15 +216,15 @@ class PPOAgent(Agent):
             from twocars.sb3 import BatchedVecEnv
 
             return BatchedVecEnv(
-                n, self.config, seed=self.seed_value or 0, learner=learner, policies=opponents,
-                starts=starts, scale=True,
+                n, self._train_config, seed=self.seed_value or 0, learner=learner, policies=opponents,
+                starts=starts, scale=self._normalizer(),
             )  # fmt: skip
 
         def make(k: int):
             def thunk() -> gym.Env:
-                view = SingleAgentView(learner, policies=opponents, config=self.config)
+                view = SingleAgentView(learner, policies=opponents, config=self._train_config)
                 wrapped = CycleStarts(view, starts[k::n])
-                return Scaled(wrapped)
+                return Scaled(wrapped, self._normalizer())
 
             return thunk
 
@@ -198,13 +239,21 @@ class PPOAgent(Agent):
         starts: Sequence[Start] = (),
         seed: int = 0,
         progress: bool = False,
+        *,
+        env_steps: int | None = None,
+        evaluate: Callable[[Agent], dict[str, Any]] | None = None,
+        evaluate_every: int = 0,
     ) -> TrainingReport:
-        """Train for ``games`` x ``steps_per_game`` env-steps against ``opponents`` (None:
-        the scripted side of ``twocars.single_agent``), the envs cycling through ``starts``,
-        then drawing from their own samplers, seeded by the agent's seed (not ``seed``)."""
+        """Train for ``games`` x ``steps_per_game`` env-steps (or ``env_steps``) against
+        ``opponents`` (None: the scripted side of ``twocars.single_agent``), the envs cycling
+        through ``starts``, then drawing from their own samplers, seeded by the agent's seed
+        (not ``seed``); at least one rollout (``n_envs`` x ``n_steps``). ``evaluate`` every
+        ``evaluate_every`` env-steps: the learning curve (``Agent.train``); the games
+        counted are the games finished in training."""
         import torch
         from stable_baselines3 import PPO
 
+        check_budget(games, env_steps)
         torch.set_num_threads(self.torch_threads)
         vec = self._make_vec_env(opponents, starts)
         kwargs = sb3_kwargs(self.ppo_kwargs)
@@ -212,12 +261,19 @@ class PPOAgent(Agent):
             self.model = PPO("MlpPolicy", vec, seed=self.seed_value, device="cpu", **kwargs)
         else:
             self.model.set_env(vec)
-        steps = max(games * self.steps_per_game, self.n_envs * kwargs["n_steps"])
-        t0 = time.perf_counter()
-        self.model.learn(total_timesteps=steps, progress_bar=progress)
-        report = TrainingReport(games=games, env_steps=int(self.model.num_timesteps))
-        report.wall_time_s = time.perf_counter() - t0
+        budget = games * self.steps_per_game if env_steps is None else env_steps
+        steps = max(budget, self.n_envs * kwargs["n_steps"])
+        report = TrainingReport(games=games if env_steps is None else 0)
+        clock = Checkpoints(self, report, evaluate, evaluate_every)
+        callback = _curve_callback(report, clock, count_games=env_steps is not None)
+        self.model.learn(total_timesteps=steps, progress_bar=progress, callback=callback)
+        report.env_steps = int(self.model.num_timesteps)
+        report.wall_time_s = clock.elapsed()
         return report
+
+    def _normalizer(self) -> Normalizer:
+        """The observation map of training: the agent's centre and half-widths (as ``act``)."""
+        return Normalizer.around(self._centre, self._scale)
 
     def act(self, obs: np.ndarray, explore: bool = False) -> float:
         if self.model is None:

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from agents.base import AgentFileError, ArraySpec, check_counter
-from twocars.observation import SIZE
+from twocars.observation import NAMES, SIZE
 
 MAX_ROLLOUT = 2**20
 """Cap on ``n_envs * n_steps`` (the rollout buffer is allocated when the model is built)."""
@@ -309,3 +309,21 @@ def read_sb3_zip(path: str | os.PathLike[str]) -> Any:
             f"MlpPolicy on ({SIZE},) observations and one steering action"
         )
     return model
+
+
+def check_spans(spans: Any) -> dict[str, float]:
+    """``obs_spans`` checked: observation names (``twocars.observation.NAMES``) to finite
+    half-widths > 0."""
+    if not isinstance(spans, Mapping):
+        raise ValueError(
+            f"obs_spans must be a dict of observation name -> half-width, got {spans!r}"
+        )
+    out: dict[str, float] = {}
+    for name, value in spans.items():
+        if name not in NAMES:
+            raise ValueError(f"obs_spans: unknown observation {name!r}; valid: {list(NAMES)}")
+        ok = isinstance(value, int | float) and not isinstance(value, bool)
+        if not ok or not np.isfinite(value) or value <= 0:
+            raise ValueError(f"obs_spans[{name!r}] must be a number > 0, got {value!r}")
+        out[str(name)] = float(value)
+    return out

@@ -9,6 +9,7 @@ from collections.abc import Callable, Iterable
 from typing import Any
 
 from agents.registry import agent_class, available
+from agents.tracks import TRACKS
 from benchmarks.scenarios import available_scenarios, get_scenario
 from benchmarks.suites import SUITES
 
@@ -88,7 +89,23 @@ def parse(argv: list[str] | None, description: str | None = None) -> argparse.Na
     parser.add_argument(
         "--seeds", help=f"comma-separated distinct integers in [0, {MAX_SEED}], e.g. 0,1,2"
     )
-    parser.add_argument("--budget", type=int, help="training games per learning run")
+    parser.add_argument(
+        "--track",
+        choices=TRACKS,
+        help="run this track only (default: the suite's; paper: the paper's budget in games, "
+        "converged: each learner's declared env-steps and settings, agents.tracks)",
+    )
+    parser.add_argument("--budget", type=int, help="paper track: training games per learning run")
+    parser.add_argument(
+        "--steps",
+        type=int,
+        help="converged track: env-steps per learning run (default: each agent's declared)",
+    )
+    parser.add_argument(
+        "--save-agents",
+        action="store_true",
+        help="save every trained agent to <out>/agents/<run_id>.npz (Agent.load reads it)",
+    )
     parser.add_argument(
         "--out",
         help="results folder (default: results/<suite>; an ad-hoc run: a dated folder)",
@@ -112,6 +129,10 @@ def parse(argv: list[str] | None, description: str | None = None) -> argparse.Na
         parser.error(f"unknown suite {args.suite!r}; valid suites: {sorted(SUITES)}")
     if args.budget is not None and args.budget < 0:
         parser.error("--budget must be >= 0")
+    if args.steps is not None and args.steps < 1:
+        parser.error("--steps must be >= 1")
+    if args.steps is not None and args.track == "paper":
+        parser.error("--steps sets the converged track's budget; the paper track's is --budget")
     if args.workers is not None and args.workers < 1:
         parser.error("--workers must be >= 1")
     args.seed_list = _seeds(parser, args.seeds)
@@ -121,9 +142,7 @@ def parse(argv: list[str] | None, description: str | None = None) -> argparse.Na
     args.scenario_names = _names(
         parser, "--scenarios", args.scenarios, available_scenarios(), "scenario", get_scenario
     )
-    adhoc = any(
-        x is not None for x in (args.agent_names, args.scenario_names, args.seed_list, args.budget)
-    )
+    adhoc = is_adhoc(args)
     if args.suite != "paper" and args.resume and adhoc and not args.out:
         parser.error(
             "--resume of an ad-hoc run needs the folder it wrote: --out FOLDER --resume "
@@ -133,11 +152,22 @@ def parse(argv: list[str] | None, description: str | None = None) -> argparse.Na
     return args
 
 
+def is_adhoc(args: argparse.Namespace) -> bool:
+    """Whether the options change the suite (an ad-hoc run, written to a folder of its own)."""
+    changes = (args.agent_names, args.scenario_names, args.seed_list, args.budget, args.steps)
+    return any(x is not None for x in changes) or args.track is not None
+
+
 def _check_paper(parser: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     """``--suite paper`` is one pipeline (benchmarks.paper): it honours ``--budget`` (its
     training games) and ``--seeds`` (each seed s: agent seed s, training starts seed 1 + s);
     the options it cannot honour are errors, or noted when they change nothing."""
-    for option, value in (("--agents", args.agents), ("--scenarios", args.scenarios)):
+    for option, value in (
+        ("--agents", args.agents),
+        ("--scenarios", args.scenarios),
+        ("--track", args.track),
+        ("--steps", args.steps),
+    ):
         if value is not None:
             parser.error(
                 f"--suite paper trains and evaluates its own controllers in the paper's game; "
@@ -152,6 +182,7 @@ def _check_paper(parser: argparse.ArgumentParser, args: argparse.Namespace) -> N
             ("--executor", args.executor is not None),
             ("--workers", args.workers is not None),
             ("--address", args.address is not None),
+            ("--save-agents", args.save_agents),
         )
         if given
     ]

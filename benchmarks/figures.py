@@ -11,7 +11,7 @@ import io
 import warnings
 from collections import defaultdict
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -37,6 +37,24 @@ def agent_style(agent: str) -> tuple[str, str]:
     else:
         k = int(hashlib.sha256(agent.encode()).hexdigest(), 16)
     return PALETTE[k % len(PALETTE)], MARKERS[k % len(MARKERS)]
+
+
+CONVERGED = " (converged)"
+"""What a converged-track run's label adds to its agent's name."""
+
+
+def run_label(record: dict[str, Any]) -> str:
+    """A record's label in the figures: its agent, with ``CONVERGED`` on that track."""
+    agent = str(record["spec"]["agent"])
+    return agent + CONVERGED if record["spec"].get("track") == "converged" else agent
+
+
+def label_style(label: str) -> tuple[str, str, Literal["-", "--"]]:
+    """The colour, marker and line style of a label: its agent's colour and marker, the
+    converged track's line dashed."""
+    converged = label.endswith(CONVERGED)
+    color, marker = agent_style(label.removesuffix(CONVERGED))
+    return color, marker, "--" if converged else "-"
 
 
 FIGURE_WIDTH_IN = 16.0
@@ -76,12 +94,13 @@ def _grid(
 
 
 def _legend(fig: Any, agents: list[str]) -> None:
-    """One legend for the figure, an entry per agent, under the title."""
+    """One legend for the figure, an entry per label (``run_label``), under the title."""
     from matplotlib.lines import Line2D
 
-    handles = [
-        Line2D([], [], color=agent_style(a)[0], marker=agent_style(a)[1], label=a) for a in agents
-    ]
+    handles = []
+    for a in agents:
+        color, marker, line = label_style(a)
+        handles.append(Line2D([], [], color=color, marker=marker, linestyle=line, label=a))
     below_title = (0.3 + 0.3 * fig.title_lines) / fig.get_figheight()
     fig.legend(
         handles=handles,
@@ -142,13 +161,16 @@ def plot(
             sharey=True,
         )
         agents_drawn: set[str] = set()
+        every_x = [_curve_x(r, c, axis) for r in curves for c in r["training"]["curve"]]
+        finite_x = [x for x in every_x if np.isfinite(x)]
+        log_x = bool(finite_x) and min(finite_x) > 0 and max(finite_x) > 20 * min(finite_x)
         for ax, scenario in zip(axes, curve_scenarios, strict=True):
             by_agent: dict[str, list[dict[str, Any]]] = defaultdict(list)
             for r in curves:
                 if r["spec"]["scenario"] == scenario:
-                    by_agent[r["spec"]["agent"]].append(r)
+                    by_agent[run_label(r)].append(r)
             for agent, runs in sorted(by_agent.items()):
-                color, marker = agent_style(agent)
+                color, marker, line = label_style(agent)
                 n = min(len(r["training"]["curve"]) for r in runs)
                 xs = np.array(
                     [[_curve_x(r, r["training"]["curve"][i], axis) for i in range(n)] for r in runs]
@@ -162,7 +184,10 @@ def plot(
                 with warnings.catch_warnings():  # a point missing in every run stays NaN
                     warnings.simplefilter("ignore", RuntimeWarning)
                     x = np.nanmean(xs, 0)
-                    ax.plot(x, np.nanmean(rates, 0), color=color, marker=marker, markersize=5)
+                    ax.plot(
+                        x, np.nanmean(rates, 0), color=color, marker=marker, markersize=5,
+                        linestyle=line,
+                    )  # fmt: skip
                     if len(runs) > 1:
                         low, high = np.nanmin(rates, 0), np.nanmax(rates, 0)
                         ax.fill_between(x, low, high, color=color, alpha=0.15)
@@ -172,7 +197,9 @@ def plot(
             ax.set_ylabel("capture rate")
             ax.set_ylim(-0.02, 1.02)
             ax.grid(alpha=0.3)
-            if axis == "env_steps":
+            if log_x:  # both tracks: budgets 10-100x apart
+                ax.set_xscale("log")
+            elif axis == "env_steps":
                 ax.xaxis.set_major_locator(MaxNLocator(integer=True))
                 ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
         _legend(fig, sorted(agents_drawn))
@@ -208,8 +235,12 @@ def plot(
             ]
             means = [row[metric]["mean"] for row in sel]
             all_means += means
-            colors = [agent_style(row["agent"])[0] for row in sel]
-            ax.bar(range(len(sel)), means, color=colors)
+            labels = [
+                row["agent"] + (CONVERGED if row.get("track") == "converged" else "") for row in sel
+            ]
+            colors = [label_style(x)[0] for x in labels]
+            hatches = ["//" if x.endswith(CONVERGED) else "" for x in labels]
+            ax.bar(range(len(sel)), means, color=colors, hatch=hatches)
             defined = [k for k, row in enumerate(sel) if np.isfinite(row[metric]["ci_low"])]
             if defined:  # the interval where BCa defines one
                 ax.errorbar(
@@ -223,12 +254,12 @@ def plot(
                     ecolor="black",
                     capsize=4,
                 )
-            ax.set_xticks(range(len(sel)), [row["agent"] for row in sel], rotation=30, ha="right")
+            ax.set_xticks(range(len(sel)), labels, rotation=30, ha="right")
             ax.set_title(scenario)
             ax.set_ylabel(label)
             ax.grid(axis="y", alpha=0.3)
             ax.tick_params(labelleft=True)
-            agents_drawn |= {row["agent"] for row in sel}
+            agents_drawn |= set(labels)
         if metric == "mean_time_ratio":
             highs = [
                 row[metric]["ci_high"]
@@ -282,9 +313,9 @@ def _draw_test_start(ax: Any, scenario_name: str, tests: list[dict[str, Any]]) -
     for r, e in zip(tests, evaders, strict=True):
         p = np.array(r["test_start"]["paths"]["pursuer_0"])
         time_s = figure(r["test_start"]["time"])
-        label = f"{r['spec']['agent']}: {r['test_start']['outcome']} {time_s:.2f} s"
-        color, marker = agent_style(r["spec"]["agent"])
-        ax.plot(p[:, 0], p[:, 1], color=color, label=label)
+        label = f"{run_label(r)}: {r['test_start']['outcome']} {time_s:.2f} s"
+        color, marker, line = label_style(run_label(r))
+        ax.plot(p[:, 0], p[:, 1], color=color, label=label, linestyle=line)
         ax.plot(*p[-1], marker=marker, color=color, markersize=7)
         if not same:
             ax.plot(e[:, 0], e[:, 1], "--", color=color, linewidth=0.8)

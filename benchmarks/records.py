@@ -13,6 +13,7 @@ A record is what ``benchmarks.runner.execute`` returns::
                     "time": number | null, "point": [x, y]},       # (pursuer_0's ending)
      "reference": {"solver": str | null, "agent": str | null, "note": str},
      "starts": {"filter": str | null, "tried": int, "kept": int},  # the evaluation starts
+     "agent_files": [str],  # --save-agents: the trained agents, in <out>/agents/
      # status "failed":
      "error": str, "traceback": str}
 
@@ -39,6 +40,7 @@ SPEC_FIELDS: dict[str, type] = {
     "curve_every": int,
     "curve_games": int,
     "cache": str,
+    "track": str,
 }
 """RunSpec's fields and their types."""
 
@@ -57,8 +59,12 @@ RATES = ("capture_rate", "escape_rate")
 
 def run_key(spec: Mapping[str, Any]) -> str:
     """What a run computes, as a hash: its spec without the start cache's folder (where
-    the shared starts are kept changes nothing, the starts themselves are checked)."""
+    the shared starts are kept changes nothing, the starts themselves are checked). A
+    paper-track spec hashes without its track: records written before there were tracks
+    keep their keys (and resume)."""
     content = {k: v for k, v in spec.items() if k != "cache"}
+    if content.get("track") == "paper":
+        del content["track"]
     text = json.dumps(content, sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -114,6 +120,8 @@ def validate_record(record: Any) -> dict[str, Any]:
     if not isinstance(record["run_id"], str):
         raise RecordError(f"run_id must be a string, got {record['run_id']!r}")
     spec = _mapping(record["spec"], "spec")
+    if "track" not in spec:  # written before there were tracks: the paper's
+        spec = record["spec"] = {**spec, "track": "paper"}
     if set(spec) != set(SPEC_FIELDS):
         raise RecordError(f"spec must have exactly the fields {sorted(SPEC_FIELDS)}")
     for name, kind in SPEC_FIELDS.items():
@@ -145,6 +153,11 @@ def validate_record(record: Any) -> dict[str, Any]:
             raise RecordError("training.curve must be a list")
         for k, point in enumerate(curve):
             _figures(point, f"training.curve[{k}]", ("games", "capture_rate"))
+    if spec["track"] not in ("paper", "converged"):
+        raise RecordError(f"spec.track must be 'paper' or 'converged', got {spec['track']!r}")
+    files = record.get("agent_files", [])
+    if not isinstance(files, list) or not all(isinstance(f, str) for f in files):
+        raise RecordError(f"agent_files must be a list of file names, got {files!r}")
     if "robustness" in record:
         for label, figures in _mapping(record["robustness"], "robustness").items():
             _figures(figures, f"robustness[{label!r}]", ("capture_rate",))

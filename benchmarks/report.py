@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.comparison import cell as _cell
+from benchmarks.comparison import converged_budgets, tracks_table
 from benchmarks.figures import plot, save_figure
 from benchmarks.records import figure
 from benchmarks.stats import aggregate
@@ -29,6 +31,7 @@ __all__ = [
     "write_report",
 ]
 
+_TRACK_ORDER = {"both": 0, "paper": 1, "converged": 2}
 COLUMNS = (
     ("capture_rate", "capture rate", "{:.3f}"),
     ("escape_rate", "escape rate", "{:.3f}"),
@@ -39,22 +42,33 @@ COLUMNS = (
 )
 
 
+def track_of(record: dict[str, Any]) -> str:
+    """The track a record stands for: its spec's (``"paper"`` for records written before
+    there were tracks), or ``"both"`` for an ok run that trained nothing (a fixed law against
+    a fixed opponent: the same on either track)."""
+    if record["status"] == "ok" and record.get("training") is None:
+        return "both"
+    return str(record["spec"].get("track", "paper"))
+
+
 def summarise_runs(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (scenario, agent): every metric aggregated over the finished seeds."""
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
-    failed: dict[tuple[str, str], int] = defaultdict(int)
+    """One row per (scenario, agent, track): every metric aggregated over the finished
+    seeds."""
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
+    failed: dict[tuple[str, str, str], int] = defaultdict(int)
     for r in records:
-        key = (r["spec"]["scenario"], r["spec"]["agent"])
+        key = (r["spec"]["scenario"], r["spec"]["agent"], track_of(r))
         if r["status"] == "ok":
             groups[key].append(r)
         else:
             failed[key] += 1
     rows = []
-    for key in sorted(set(groups) | set(failed)):
+    for key in sorted(set(groups) | set(failed), key=lambda k: (k[0], k[1], _TRACK_ORDER[k[2]])):
         runs = sorted(groups.get(key, []), key=lambda r: r["spec"]["seed"])
         row: dict[str, Any] = {
             "scenario": key[0],
             "agent": key[1],
+            "track": key[2],
             "seeds": len(runs),
             "failed": failed[key],
             "seed_list": [r["spec"]["seed"] for r in runs],
@@ -65,21 +79,12 @@ def summarise_runs(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def _cell(agg: dict[str, float], fmt: str) -> str:
-    if not np.isfinite(agg["mean"]):
-        return "-"
-    text = fmt.format(agg["mean"])
-    if agg["n"] > 1 and agg["ci_high"] > agg["ci_low"]:
-        text += f" [{fmt.format(agg['ci_low'])}, {fmt.format(agg['ci_high'])}]"
-    return text
-
-
 def markdown_table(rows: list[dict[str, Any]]) -> str:
-    header = ["scenario", "agent", "seeds", *[label for _, label, _ in COLUMNS]]
+    header = ["scenario", "agent", "track", "seeds", *[label for _, label, _ in COLUMNS]]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for row in rows:
         seeds = f"{row['seeds']}" + (f" ({row['failed']} failed)" if row["failed"] else "")
-        cells = [row["scenario"], row["agent"], seeds]
+        cells = [row["scenario"], row["agent"], row.get("track", "paper"), seeds]
         cells += [_cell(row[m], fmt) for m, _, fmt in COLUMNS]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -99,17 +104,19 @@ def robustness_rows(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     under each disturbance (``robustness_labels``), aggregated over seeds."""
     runs = [r for r in records if r["status"] == "ok" and r.get("robustness")]
     labels = robustness_labels(runs)
-    groups: dict[tuple[str, str], list[dict[str, Any]]] = defaultdict(list)
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
     for r in sorted(runs, key=lambda r: r["spec"]["seed"]):
-        groups[(r["spec"]["scenario"], r["spec"]["agent"])].append(r)
+        groups[(r["spec"]["scenario"], r["spec"]["agent"], track_of(r))].append(r)
     rows = []
-    for (scenario, agent), rs in sorted(groups.items()):
+    for (scenario, agent, track), rs in sorted(
+        groups.items(), key=lambda kv: (kv[0][0], kv[0][1], _TRACK_ORDER[kv[0][2]])
+    ):
         rates = {"none": aggregate([figure(x["metrics"].get("capture_rate")) for x in rs])}
         for d in labels:
             rates[d] = aggregate(
                 [figure(x["robustness"].get(d, {}).get("capture_rate")) for x in rs]
             )
-        rows.append({"scenario": scenario, "agent": agent, "rates": rates})
+        rows.append({"scenario": scenario, "agent": agent, "track": track, "rates": rates})
     return rows
 
 
@@ -119,10 +126,10 @@ def robustness_table(records: list[dict[str, Any]]) -> str:
     if not rows:
         return ""
     labels = list(rows[0]["rates"])
-    lines = ["| agent | " + " | ".join(labels) + " |", "|" + "---|" * (len(labels) + 1)]
+    lines = ["| agent | track | " + " | ".join(labels) + " |", "|" + "---|" * (len(labels) + 2)]
     for row in rows:
         cells = [_cell({**row["rates"][d], "n": 1}, "{:.3f}") for d in labels]  # means only
-        lines.append(f"| {row['agent']} | " + " | ".join(cells) + " |")
+        lines.append(f"| {row['agent']} | {row['track']} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -131,14 +138,16 @@ def _seed_values(values: list[float]) -> str:
 
 
 def csv_text(rows: list[dict[str, Any]], records: list[dict[str, Any]] | None = None) -> str:
-    """One line per (scenario, agent): per metric the mean, the BCa interval (empty where
+    """One line per (scenario, agent, track): per metric the mean, the BCa interval (empty where
     undefined) and the per-seed values (``;``-separated, in the order of ``seed_list``);
     then the capture rate under each disturbance (``robustness_labels``' order)."""
-    robust = {(r["scenario"], r["agent"]): r["rates"] for r in robustness_rows(records or [])}
+    robust = {
+        (r["scenario"], r["agent"], r["track"]): r["rates"] for r in robustness_rows(records or [])
+    }
     labels = robustness_labels(records or [])
     buffer = io.StringIO()
     writer = csv.writer(buffer)
-    header = ["scenario", "agent", "seeds", "failed", "seed_list"]
+    header = ["scenario", "agent", "track", "seeds", "failed", "seed_list"]
     for m, _, _ in COLUMNS:
         header += [m, f"{m}_ci_low", f"{m}_ci_high", f"{m}_per_seed"]
     for d in labels:
@@ -150,13 +159,13 @@ def csv_text(rows: list[dict[str, Any]], records: list[dict[str, Any]] | None = 
         return repr(float(v)) if np.isfinite(v) else ""
 
     for row in rows:
-        line = [row["scenario"], row["agent"], row["seeds"], row["failed"]]
+        line = [row["scenario"], row["agent"], row["track"], row["seeds"], row["failed"]]
         line.append(";".join(map(str, row.get("seed_list", []))))
         for m, _, _ in COLUMNS:
             agg = row[m]
             line += [num(agg["mean"]), num(agg["ci_low"]), num(agg["ci_high"])]
             line.append(_seed_values(agg.get("values", [])))
-        rates = robust.get((row["scenario"], row["agent"]), {})
+        rates = robust.get((row["scenario"], row["agent"], row["track"]), {})
         for d in labels:
             agg = rates.get(d)
             line += ["", ""] if agg is None else [num(agg["mean"]), _seed_values(agg["values"])]
@@ -204,6 +213,8 @@ def metadata(
         "scenarios": scenarios,
         "seeds": list(suite.seeds),
         "budget": suite.budget,
+        "tracks": list(suite.tracks),
+        "converged_budgets": {s.run_id: s.budget for s in runs if s.track == "converged"},
         "n_eval": suite.n_eval,
         "curve_every": suite.curve_every,
         "curve_games": suite.curve_games,
@@ -231,6 +242,9 @@ DEFINITIONS = (
     "where the scenario has none (its opponent is not the evader the solver predicts).",
     "- **train time (s)**: the wall-clock training time of a run (evaluations excluded).",
     "- **env-steps**: the environment steps played in training.",
+    "- **track**: `paper` (the paper's budget, 1100 games), `converged` (the learner's "
+    "declared env-steps and settings, `agents.tracks`), or `both` for a run that trains "
+    "nothing (a fixed law against a fixed opponent: the same on either track).",
 )
 
 
@@ -284,8 +298,11 @@ def _about(meta: dict[str, Any], rows: list[dict[str, Any]]) -> list[str]:
         f"- agents: {', '.join(meta['agents'])}",
         f"- scenarios: {', '.join(meta['scenarios'])}",
         f"- seeds: {', '.join(map(str, seeds))}",
-        f"- training budget: {meta['budget']} games per learning run; learning curve: every "
-        f"{meta['curve_every']} games on the first {meta['curve_games']} evaluation starts",
+        f"- tracks: {', '.join(meta.get('tracks', ['paper']))}",
+        f"- paper-track budget: {meta['budget']} games per learning run; learning curve: "
+        f"every {meta['curve_every']} games on the first {meta['curve_games']} evaluation "
+        "starts",
+        *converged_budgets(meta),
         f"- evaluation: {meta['n_eval']} starts per scenario (the same seeded set for every "
         "agent and seed)",
         "- versions: " + ", ".join(f"{k} {v[k]}" for k in v),
@@ -335,6 +352,19 @@ def write_report(
         "",
         table,
     ]
+    scenarios = sorted({row["scenario"] for row in rows})
+    for scenario in scenarios:
+        compared = tracks_table(rows, scenario)
+        if compared:
+            text += [
+                f"## The two tracks compared: {scenario}",
+                "",
+                "Paper track: the paper's budget (100 critic-only + 1000 games); converged "
+                "track: each learner's declared budget in env-steps, with its tuned settings "
+                "(`agents.tracks`). Means over seeds; a fixed law's one run fills both.",
+                "",
+                compared,
+            ]
     for scenario, table_text in robust.items():
         if table_text:
             text += [

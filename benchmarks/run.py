@@ -6,9 +6,18 @@ scenario's fixed seeded starts, with a report over seeds.
     python -m benchmarks.run --suite paper         # the reproduction of the paper
     python -m benchmarks.run --list                # the planned runs, then exit
     python -m benchmarks.run --agents facl,pn --scenarios paper_1v1 --seeds 0,1 --budget 300
-    python -m benchmarks.run --suite full          # 10 seeds: the headline figures
+    python -m benchmarks.run --suite full          # both tracks, 10 seeds: the headline figures
+    python -m benchmarks.run --track converged --scenarios paper_1v1   # the converged track
+    python -m benchmarks.run --save-agents         # every trained agent to <out>/agents/
     python -m benchmarks.run --out results/quick --resume   # resume the suite that wrote it
     python -m benchmarks.run --scenarios mymodule:my_scenario --agents pn,facl   # a plug-in
+
+Two tracks (``agents.tracks``): ``paper``, the paper's budget (100 critic-only + 1000 games)
+for every learner, and ``converged``, each learner's declared budget in env-steps with its
+tuned settings, its learning curve against env-steps and wall-clock. The default suite runs
+both on the paper's game (the paper track on every scenario), ``full`` both everywhere;
+``--track`` picks one, ``--steps`` changes the converged budget. ``--save-agents`` writes
+every trained agent to ``<out>/agents/<run_id>.npz`` (``Agent.load`` reads it back).
 
 The suites run every registered scenario (``benchmarks.scenarios``: the built-in ones, those
 registered and the ``twocars.scenarios`` entry points) with every registered agent that
@@ -36,7 +45,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from benchmarks.cli import MAX_SEED, parse
+from benchmarks.cli import MAX_SEED, is_adhoc, parse
 from benchmarks.report import metadata, write_report
 from benchmarks.suites import SUITES, Suite, plan
 from benchmarks.sweep import die_with_parent, finished, sweep
@@ -76,9 +85,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
     command = "python -m benchmarks.run " + shlex.join(sys.argv[1:] if argv is None else argv)
     args = parse(argv, __doc__)
     keep_freed_memory()  # batched arenas' temporaries reuse memory (process-wide: opt-in)
-    args.adhoc = any(
-        x is not None for x in (args.agent_names, args.scenario_names, args.seed_list, args.budget)
-    )
+    args.adhoc = is_adhoc(args)
     out = _out_folder(args)
     suite = SUITES[args.suite]
     if suite is None:
@@ -94,11 +101,19 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
         scenarios=args.scenario_names or suite.scenarios,
         seeds=args.seed_list or suite.seeds,
         budget=suite.budget if args.budget is None else args.budget,
+        tracks=suite.tracks if args.track is None else (args.track,),
+        # scenarios named with --track converged: the converged track runs on them all
+        converged_everywhere=suite.converged_everywhere
+        or (args.track == "converged" and args.scenario_names is not None),
+        steps=suite.steps if args.steps is None else args.steps,
     )
     runs, skipped = plan(suite, str(out / "starts"))
     if args.list:
         for spec in runs:
-            print(f"{spec.run_id}  budget={spec.budget} eval={spec.n_eval}")
+            unit = "env-steps" if spec.track == "converged" else "games"
+            print(
+                f"{spec.run_id}  track={spec.track} budget={spec.budget} {unit} eval={spec.n_eval}"
+            )
         for s in skipped:
             print(f"skipped: {s}")
         print(f"{len(runs)} runs, {len(skipped)} combinations skipped (suite {name}, {out})")
@@ -124,6 +139,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
         args.address,
         not args.no_progress,
         resume_command,
+        str(out / "agents") if args.save_agents else "",
     )
     meta = metadata(
         name if not args.adhoc else f"{name} (ad hoc)",

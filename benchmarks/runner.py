@@ -13,9 +13,11 @@ import numpy as np
 
 from agents.base import Agent
 from agents.registry import agent_class, make_agent
+from agents.tracks import TRACKS
 from agents.training import TrainingReport, train_online
 from benchmarks.evaluate import play, summarise, time_ratios, trajectory
 from benchmarks.records import run_key
+from benchmarks.saving import agent_files, save_agents
 from benchmarks.scenarios import Scenario, function_name, get_scenario
 from benchmarks.start_sets import StartDraw, draw_start_set, start_set
 from twocars.config import make_config
@@ -58,19 +60,29 @@ class RunSpec:
     scenario: str
     seed: int
     budget: int
-    """Training games (for agents that learn)."""
+    """Training budget (for agents that learn): games on the paper track, env-steps on the
+    converged one."""
     n_eval: int
     """Evaluation starts."""
     curve_every: int = 0
-    """Evaluate every this many training games (0: no learning curve)."""
+    """Evaluate every this many training games (env-steps on the converged track; 0: no
+    learning curve)."""
     curve_games: int = 50
     """Evaluation starts used for the learning curve (the first of the evaluation set)."""
     cache: str = ""
     """Folder for the start sets shared across runs ('' : no cache)."""
+    track: str = "paper"
+    """``"paper"`` (the paper's budget, in games) or ``"converged"``: the agent built with
+    its declared hyper-parameters and trained for ``budget`` env-steps (``agents.tracks``)."""
+
+    def __post_init__(self) -> None:
+        if self.track not in TRACKS:
+            raise ValueError(f"unknown track {self.track!r}; valid tracks: {TRACKS}")
 
     @property
     def run_id(self) -> str:
-        return f"{self.agent.replace(':', '.')}__{self.scenario.replace(':', '.')}__seed{self.seed}"
+        run = f"{self.agent.replace(':', '.')}__{self.scenario.replace(':', '.')}__seed{self.seed}"
+        return run if self.track == "paper" else f"{run}__{self.track}"
 
     @property
     def key(self) -> str:
@@ -97,15 +109,43 @@ def compatible(agent: str, scenario: Scenario) -> str | None:
     return None
 
 
+def on_track(agent: str, scenario: Scenario, track: str) -> str | None:
+    """Why ``agent`` has no run of its own on ``track`` in ``scenario`` (None: it has). On the
+    converged track: a fixed law plays as on the paper track (its record there stands for
+    both), and a learner needs a ``converged`` declaration (so does a learning opponent)."""
+    if track == "paper":
+        return None
+    cls = agent_class(agent)
+    if cls.training == "none":
+        return "a fixed law: the same on both tracks (its paper-track run)"
+    if cls.converged is None:
+        return "declares no converged budget (agents.tracks.Converged)"
+    if scenario.opponent_learns() and scenario.opponent_class().converged is None:
+        return f"its learning opponent {scenario.opponent!r} declares no converged budget"
+    return None
+
+
+def build_agent(name: str, config: Any, role: str, track: str) -> Agent:
+    """The agent ``name`` for ``role``, with its converged hyper-parameters on that track."""
+    cls = agent_class(name)
+    if track == "converged":
+        if cls.converged is None:
+            raise ValueError(f"{name} declares no converged budget (agents.tracks.Converged)")
+        return cls(config, role=role, **cls.converged.hyperparameters)
+    return cls(config, role=role)
+
+
 def trains(agent: str, scenario: Scenario) -> bool:
     """Whether a run of ``agent`` in ``scenario`` trains anything (it, or its opponent)."""
     return agent_class(agent).training != "none" or scenario.opponent_learns()
 
 
-def execute(spec: RunSpec) -> dict[str, Any]:
+def execute(spec: RunSpec, agents_dir: str = "") -> dict[str, Any]:
     """Run ``spec``; a failure is recorded (status 'failed', the error) rather than raised:
     anything raised but ``KeyboardInterrupt`` (a plug-in's ``SystemExit`` included). The
-    record is plain JSON data, a missing figure ``None``."""
+    record is plain JSON data, a missing figure ``None``. ``agents_dir`` (``--save-agents``):
+    every agent the run trained is saved there (``save_agents``), the files named in the
+    record's ``agent_files``."""
     record: dict[str, Any] = {
         "run_id": spec.run_id,
         "key": spec.key,
@@ -114,7 +154,7 @@ def execute(spec: RunSpec) -> dict[str, Any]:
     }
     t_start = time.perf_counter()
     try:
-        record.update(_execute(spec))
+        record.update(_execute(spec, agents_dir))
         record["status"] = "ok"
     except KeyboardInterrupt:
         raise
@@ -138,7 +178,7 @@ def self_play(
     curve: Any,
 ) -> TrainingReport:
     """Alternating self-play for agents with their own training loop (PPO against PPO):
-    the budget in 2 x SELF_PLAY_ROUNDS parts; first the agent against the scenario's
+    the budget (games, or env-steps on the converged track) in 2 x SELF_PLAY_ROUNDS parts; first the agent against the scenario's
     ``first_opponent``, then each side in turn against the other's current (frozen) policy."""
     config = scenario.config()
     co_agent = next(iter(co_learners.values()))
@@ -149,11 +189,13 @@ def self_play(
     first = scenario.fixed_opponents(config, 20_000 + 100 * spec.seed, scenario.first_opponent)
     mine = scenario.cars(config)
     part = max(1, spec.budget // (2 * SELF_PLAY_ROUNDS))
+    steps = part if spec.track == "converged" else None  # else games
     report = TrainingReport()
     for r in range(SELF_PLAY_ROUNDS):
         against_agent = first if r == 0 else co_learners
         for who, against in ((agent, against_agent), (co_agent, dict.fromkeys(mine, agent))):
-            step = who.train(part, against, starts=train[2 * r * part :], seed=1000 + spec.seed)
+            some = train[2 * r * part :] if train else []
+            step = who.train(part, against, starts=some, seed=1000 + spec.seed, env_steps=steps)
             report.games += step.games
             report.env_steps += step.env_steps
             report.wall_time_s += step.wall_time_s
@@ -167,20 +209,25 @@ def self_play(
     return report
 
 
-def _execute(spec: RunSpec) -> dict[str, Any]:
+def _execute(spec: RunSpec, agents_dir: str = "") -> dict[str, Any]:
     scenario = get_scenario(spec.scenario)
     config = scenario.config()
     reason = agent_class(spec.agent).unsupported(config, scenario.role)
     if reason:
         raise ValueError(f"{spec.agent} cannot play {spec.scenario}: {reason}")
-    agent = make_agent(spec.agent, config, role=scenario.role)
+    converged = spec.track == "converged"
+    why = on_track(spec.agent, scenario, spec.track)
+    if why:
+        raise ValueError(f"{spec.agent} has no {spec.track}-track run in {spec.scenario}: {why}")
+    agent = build_agent(spec.agent, config, scenario.role, spec.track)
     agent.seed(spec.seed)
     theirs = scenario.cars(config, scenario.other_role)
     co_learners: dict[str, Agent] = {}
     if scenario.opponent_learns():  # the other side learns too: one agent for its cars
-        co_agent = make_agent(scenario.opponent, config, role=scenario.other_role)
+        co_agent = build_agent(scenario.opponent, config, scenario.other_role, spec.track)
         co_agent.seed(10_000 + spec.seed)
-        co_agent.set_budget(spec.budget)
+        if not converged:
+            co_agent.set_budget(spec.budget)
         co_learners = dict.fromkeys(theirs, co_agent)
         opponents: dict[str, Any] = dict(co_learners)
     else:  # a fixed law: an agent for each car
@@ -212,7 +259,17 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
         },
         "starts": drawn.summary(scenario),
     }
-    if (agent.training != "none" or co_learners) and spec.budget > 0:
+    if converged and spec.budget > 0:  # env-steps from the sampler's starts, the curve inside
+        if co_learners:
+            report = self_play(agent, co_learners, scenario, spec, [], curve_point)
+        else:
+            report = agent.train(
+                0, opponents, seed=1000 + spec.seed, env_steps=spec.budget,
+                evaluate=curve_point if spec.curve_every else None,
+                evaluate_every=spec.curve_every,
+            )  # fmt: skip
+        result["training"] = report.as_dict()
+    elif (agent.training != "none" or co_learners) and spec.budget > 0:
         agent.set_budget(spec.budget)
         t0 = time.perf_counter()
         train = start_set(spec.scenario, "train", 1000 + spec.seed, spec.budget, spec.cache)
@@ -251,6 +308,11 @@ def _execute(spec: RunSpec) -> dict[str, Any]:
     metrics["train_wall_time_s"] = result["training"]["wall_time_s"] if result["training"] else 0.0
     metrics["env_steps"] = result["training"]["env_steps"] if result["training"] else 0
     result["metrics"] = metrics
+    if agents_dir and result["training"] is not None:
+        own_learners = {car: a for car, a in own.items() if a is not agent}
+        result["agent_files"] = save_agents(
+            agents_dir, agent_files(spec.run_id, {**co_learners, **own_learners}, agent)
+        )
     if scenario.robustness:
         result["robustness"] = {}
         for label, overrides in DISTURBANCES.items():

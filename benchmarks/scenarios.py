@@ -129,6 +129,9 @@ class Scenario:
     """Also evaluate under each disturbance of ``benchmarks.runner.DISTURBANCES``."""
     independent: bool = False
     """Each car of the agent's side gets a learner of its own (default: shared parameters)."""
+    headline: bool = False
+    """The benchmark's headline game: the default suite runs both tracks on it (the
+    converged one only here; ``--suite full`` runs it on every scenario)."""
 
     def __post_init__(self) -> None:
         for key in ("name", "description", "preset", "opponent"):
@@ -210,6 +213,7 @@ BUILTIN = (
         "(baselines.optimal, exact in the game's steps)",
         test_start="paper_test",
         robustness=True,
+        headline=True,
     ),
     Scenario(
         "learning_evader",

@@ -1,7 +1,7 @@
-"""The benchmark's suites and their plans: which agents run in which scenarios, with which
-seeds and budgets. The lists come from declarations, not names: a suite runs every
+"""The benchmark's suites and their plans: which agents run in which scenarios, on which
+tracks (``agents.tracks``), with which seeds and budgets. The lists come from declarations, not names: a suite runs every
 registered scenario, each with every registered agent that declares the scenario's side in
-its ``benchmark_roles``; a combination the agent, the scenario or its opponent rules out is
+its ``benchmark_roles`` (and the track in its ``benchmark_tracks``); a combination the agent, the scenario or its opponent rules out is
 skipped, with the reason (``benchmarks.runner.compatible``)."""
 
 from __future__ import annotations
@@ -11,7 +11,8 @@ from itertools import product
 from typing import Any
 
 from agents.registry import agent_class, benchmarked
-from benchmarks.runner import RunSpec, compatible
+from agents.tracks import TRACKS
+from benchmarks.runner import RunSpec, compatible, on_track
 from benchmarks.scenarios import available_scenarios, get_scenario
 
 
@@ -23,9 +24,23 @@ class Suite:
     """The scenarios (None: every registered one)."""
     seeds: tuple[int, ...]
     budget: int
+    """Paper-track training games per learning run."""
     n_eval: int
     curve_every: int
+    """Paper track: games between learning-curve points."""
     curve_games: int
+    tracks: tuple[str, ...] = ("paper",)
+    """The tracks run (``agents.tracks.TRACKS``)."""
+    converged_everywhere: bool = True
+    """Whether the converged track runs on all the suite's scenarios, or only on those
+    declaring ``Scenario.headline`` (the paper's game)."""
+    steps: int = 0
+    """Converged-track env-steps per learning run (0: each agent's declared budget)."""
+
+    def __post_init__(self) -> None:
+        bad = [t for t in self.tracks if t not in TRACKS]
+        if bad or not self.tracks:
+            raise ValueError(f"tracks must be some of {TRACKS}, got {self.tracks!r}")
 
     def to_dict(self) -> dict[str, Any]:
         """The suite as JSON (a folder's ``plan.json``)."""
@@ -33,13 +48,21 @@ class Suite:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Suite:
-        """The suite of ``to_dict``; ``ValueError`` if ``data`` is not one."""
+        """The suite of ``to_dict``; ``ValueError`` if ``data`` is not one (a plan written
+        before there were tracks is a paper-track suite)."""
+
+        def names(value: Any) -> tuple[str, ...] | None:
+            return None if value is None else tuple(map(str, value))
+
         try:
             return cls(
-                agents=None if data["agents"] is None else tuple(map(str, data["agents"])),
-                scenarios=None if data["scenarios"] is None else tuple(map(str, data["scenarios"])),
+                agents=names(data["agents"]),
+                scenarios=names(data["scenarios"]),
                 seeds=tuple(int(s) for s in data["seeds"]),
                 **{k: int(data[k]) for k in ("budget", "n_eval", "curve_every", "curve_games")},
+                tracks=tuple(map(str, data.get("tracks", ("paper",)))),
+                converged_everywhere=bool(data.get("converged_everywhere", True)),
+                steps=int(data.get("steps", 0)),
             )
         except (KeyError, TypeError, ValueError) as err:
             raise ValueError(f"not a suite: {err!r}") from None
@@ -47,37 +70,64 @@ class Suite:
 
 SUITES: dict[str, Suite | None] = {
     "quick": Suite(None, None, (0,), 40, 30, 20, 15),
-    "default": Suite(None, None, (0, 1, 2), 1100, 200, 110, 50),
-    "full": Suite(None, None, tuple(range(10)), 1100, 200, 110, 50),  # the headline figures
+    # both tracks, the converged one on the headline game only (<= 15 minutes on 2 cores)
+    "default": Suite(None, None, (0, 1, 2), 1100, 200, 110, 50, TRACKS, converged_everywhere=False),
+    # the headline figures: both tracks, every scenario, 10 seeds
+    "full": Suite(None, None, tuple(range(10)), 1100, 200, 110, 50, TRACKS),
     "paper": None,  # benchmarks.paper: its own pipeline and report
 }
 
 
 def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
-    """The runs of a suite, and the skipped combinations with the reason."""
-    runs, skipped = [], []
+    """The runs of a suite, and the skipped combinations with the reason. The converged
+    track's runs come first (the longest: a pool of workers then ends with short runs)."""
+    runs: dict[str, list[RunSpec]] = {track: [] for track in TRACKS}
+    skipped: list[str] = []
     for scenario_name in suite.scenarios or available_scenarios():
         scenario = get_scenario(scenario_name)
         agents = suite.agents or benchmarked(scenario.role)
-        for agent, seed in product(agents, suite.seeds):
+        for track, agent in product(suite.tracks, agents):
+            if track == "converged" and not (suite.converged_everywhere or scenario.headline):
+                continue
+            if suite.agents is None and track not in agent_class(agent).benchmark_tracks:
+                continue  # as benchmark_roles: the suites' own choice; a named agent runs
+            label = f"{agent} x {scenario_name}" + (f" ({track})" if track != "paper" else "")
             reason = compatible(agent, scenario)
             if reason:
-                if seed == suite.seeds[0]:
-                    skipped.append(f"{agent} x {scenario_name}: {reason}")
+                if track == suite.tracks[0]:
+                    skipped.append(f"{label}: {reason}")
                 continue
-            fixed = agent_class(agent).training == "none" and not scenario.opponent_learns()
-            if fixed and seed != suite.seeds[0]:
-                continue  # a fixed law against a fixed law: every seed would give the same record
-            runs.append(
-                RunSpec(
-                    agent,
-                    scenario_name,
-                    seed,
-                    suite.budget,
-                    suite.n_eval,
-                    suite.curve_every,
-                    suite.curve_games,
-                    cache,
-                )
-            )
-    return runs, skipped
+            reason = on_track(agent, scenario, track)
+            if reason:
+                if agent_class(agent).training != "none":  # a fixed law: its paper run
+                    skipped.append(f"{label}: {reason}")
+                continue
+            for seed in suite.seeds:
+                fixed = agent_class(agent).training == "none" and not scenario.opponent_learns()
+                if fixed and seed != suite.seeds[0]:
+                    continue  # a fixed law against a fixed law: every seed gives the same record
+                runs[track].append(_spec(suite, agent, scenario_name, seed, track, cache))
+    return runs["converged"] + runs["paper"], skipped
+
+
+def _spec(suite: Suite, agent: str, scenario: str, seed: int, track: str, cache: str) -> RunSpec:
+    """The run of ``agent`` in ``scenario`` with ``seed`` on ``track``."""
+    if track == "paper":
+        return RunSpec(
+            agent,
+            scenario,
+            seed,
+            suite.budget,
+            suite.n_eval,
+            suite.curve_every,
+            suite.curve_games,
+            cache,
+        )
+    declared = agent_class(agent).converged
+    if declared is None:
+        raise ValueError(f"{agent} declares no converged budget (agents.tracks.Converged)")
+    steps = suite.steps or declared.env_steps
+    every = -(-steps // declared.curve_points) if declared.curve_points else 0
+    return RunSpec(
+        agent, scenario, seed, steps, suite.n_eval, every, suite.curve_games, cache, track
+    )

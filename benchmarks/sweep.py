@@ -60,9 +60,11 @@ def sweep(
     address: str | None,
     progress: bool,
     resume_command: str | None = None,
+    agents_dir: str = "",
 ) -> list[dict[str, Any]]:
     """Execute the runs not yet finished, writing each record as it completes; interrupted,
-    it says how to resume (``resume_command``)."""
+    it says how to resume (``resume_command``). ``agents_dir``: save the trained agents
+    there (``benchmarks.runner.execute``)."""
     folder = out / "runs"
     folder.mkdir(parents=True, exist_ok=True)
     done: dict[str, dict[str, Any]] = {}
@@ -77,7 +79,7 @@ def sweep(
         | {
             (s.scenario, "train", 1000 + s.seed, s.budget, s.cache)
             for s in todo
-            if s.budget and trains(s.agent, get_scenario(s.scenario))
+            if s.budget and s.track == "paper" and trains(s.agent, get_scenario(s.scenario))
         }
     )
     bar = tqdm(total=len(starts) + len(todo), desc="benchmark", disable=not progress, initial=0)
@@ -88,7 +90,7 @@ def sweep(
     try:
         for _ in _map(start_set, starts, executor, workers, address):  # shared start sets first
             bar.update()
-        for record in _map(execute, [(s,) for s in todo], executor, workers, address):
+        for record in _map(execute, [(s, agents_dir) for s in todo], executor, workers, address):
             _write_record(folder / f"{record['run_id']}.json", record)
             records[record["run_id"]] = record
             bar.set_postfix_str(f"{record['run_id']}: {record['status']}")

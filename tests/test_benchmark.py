@@ -356,9 +356,9 @@ def test_records_are_strict_json_with_null_for_a_missing_figure(fixed_sweep):
         else:  # the N-player games' reference: the best assignment's last capture
             assert ratio >= 1.0 - 1e-9
     report = (out / "report.md").read_text()
-    assert "| classic_1v1 | pn | 1 |" in report
+    assert "| classic_1v1 | pn | both | 1 |" in report
     row = next(line for line in report.splitlines() if line.startswith("| classic_1v1 | pn |"))
-    assert row.split("|")[7].strip() == "-"  # time / optimal: missing
+    assert row.split("|")[8].strip() == "-"  # time / optimal: missing
 
 
 def test_write_json_atomic_writes_strict_json(tmp_path):
@@ -378,8 +378,8 @@ def test_the_report_reads_null_as_missing():
               "robustness": {"lost packets": {"capture_rate": None}}}  # fmt: skip
     rows = summarise_runs([record])
     assert math.isnan(rows[0]["capture_rate"]["mean"]) and rows[0]["escape_rate"]["mean"] == 0.5
-    assert "| paper_1v1 | pn | 1 | - | 0.500 | - | - |" in markdown_table(rows)
-    assert "| pn | - | - |" in robustness_table([record])
+    assert "| paper_1v1 | pn | both | 1 | - | 0.500 | - | - |" in markdown_table(rows)
+    assert "| pn | both | - | - |" in robustness_table([record])
 
 
 def test_resume_redoes_invalid_records_with_a_warning_naming_each(fixed_sweep, tmp_path):

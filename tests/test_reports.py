@@ -41,7 +41,7 @@ def test_the_report_says_what_produced_it_and_defines_its_metrics(swept):
         "agents: optimal, pn, pure_pursuit",  # optimal: skipped in the classic game
         "scenarios: classic_1v1, pursuit_2v1",
         "seeds: 0",
-        "training budget: 40 games",
+        "paper-track budget: 40 games",
         "evaluation: 30 starts",
         "twocars ",
         "numpy ",
@@ -139,7 +139,7 @@ def test_csv_has_per_seed_values_and_robustness_columns_in_a_fixed_order():
         assert facl["capture_rate_ci_low"] == "0.5"  # two values: BCa spans them
         assert rows[1]["capture_rate_ci_low"] == ""  # one value: no interval
         table = robustness_table(order)
-        assert table.splitlines()[0] == "| agent | none | camera noise | actuator lag |"
+        assert table.splitlines()[0] == "| agent | track | none | camera noise | actuator lag |"
 
 
 def test_figures_read_at_page_width(swept):

@@ -140,6 +140,14 @@ class Normalizer:
         self.half_width = (high - low) / 2
 
     @classmethod
+    def around(cls, centre: np.ndarray, half_width: np.ndarray) -> Normalizer:
+        """The map of entries centred on ``centre`` with half-widths ``half_width`` (> 0)."""
+        out = cls.__new__(cls)
+        out.centre = np.asarray(centre, dtype=np.float32)
+        out.half_width = np.asarray(half_width, dtype=np.float32)
+        return out
+
+    @classmethod
     def of(cls, config: GameConfig) -> Normalizer:
         """The map of ``bounds(config)``."""
         return cls(*bounds(config))

@@ -7,8 +7,9 @@ set on a time out. The other cars follow ``twocars.single_agent.scripted_policie
 ``policies`` given; a policy with an array version ``batch(rows)`` is applied to every game
 at once). Games start from ``starts`` in order, then from the seeded sampler. With
 ``scale=True`` observations are mapped from their bounds to [-1, 1]
-(``twocars.observation.Normalizer``, as ``normalize=True`` in the Gymnasium views). Needs stable-baselines3 (``pip install
-'twocars[rl]'``).
+(``twocars.observation.Normalizer``, as ``normalize=True`` in the Gymnasium views); with
+``scale=Normalizer(...)`` by that map instead (e.g. tighter spans for some entries). Needs
+stable-baselines3 (``pip install 'twocars[rl]'``).
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ class BatchedVecEnv(VecEnv):
         learner: str = "pursuer_0",
         policies: Mapping[str, Policy] | None = None,
         starts: Sequence[Start] = (),
-        scale: bool = False,
+        scale: bool | Normalizer = False,
     ) -> None:
         self.config = config if config is not None else make_config()
         others = scripted_policies(self.config, learner, policies)
@@ -49,7 +50,10 @@ class BatchedVecEnv(VecEnv):
         self.learner = learner
         self._car = self.config.agents.index(learner)
         low, high = bounds(self.config)
-        self._normalize = Normalizer(low, high) if scale else None
+        if isinstance(scale, Normalizer):
+            self._normalize: Normalizer | None = scale
+        else:
+            self._normalize = Normalizer(low, high) if scale else None
         space = spaces.Box(-1.0, 1.0, low.shape, np.float32) if scale else spaces.Box(low, high)
         super().__init__(num_envs, space, spaces.Box(-1.0, 1.0, (1,), np.float32))
         self._rest = [k for k, a in enumerate(self.config.agents) if a != learner]

@@ -185,6 +185,17 @@ class StartPool:
         self._next += k
         return out
 
+    def take_starts(self, k: int) -> list[Start]:
+        """The next ``k`` starts as ``{agent: (x, y, heading)}`` (the starts of ``take``)."""
+        names = self.config.agents
+        return [
+            {
+                a: (float(pose[i, 0]), float(pose[i, 1]), float(pose[i, 2]))
+                for i, a in enumerate(names)
+            }
+            for pose in self.take(k)
+        ]
+
 
 def wrap_heading(heading: float) -> float:
     """A finite heading in [-pi, pi]: one outside is wrapped by the IEEE remainder of 2 pi
