@@ -51,15 +51,21 @@ class BatchedFACL(ImprovedFACL):
     name = "facl_batched"
     training = "own"  # its batched loop (``train``); it still has the online ``learn``
     converged = Converged(
-        env_steps=1_200_000,
-        hyperparameters={"beta": 0.003, "sigma": 0.1},
-        measured="TBD",
+        env_steps=400_000,
+        hyperparameters={"beta": 0.003, "sigma": 0.1, "spans": [[-1.0, 1.0], [-0.1, 0.1]]},
+        measured="paper_1v1, 200 held-out starts, seeds 0/1/2: capture 0.99/0.985/0.985 "
+        "at 400k env-steps, time ratio 1.009-1.011, 5-8 s of training (2 busy cores)",
     )
-    """The converged track: 1.2M env-steps (about 19,000 games) on 64 arenas, with a smaller
-    actor rate (beta 0.003, not 0.01) and exploration noise (sigma 0.1, not 0.2): the
-    paper's rates keep the actor moving by as much as it learns once it is good (the
-    capture rate swings between 0.86 and 0.91 from 100k env-steps on); the smaller ones
-    let it settle."""
+    """The converged track: 400k env-steps (about 6,300 games) on 64 arenas, with the
+    line-of-sight rate's sets spanning +-0.1 rad/s (not +-0.2: proportional navigation's
+    command saturates from about 0.07 rad/s on, so the narrower sets put three of the five
+    inside the range that steers), a smaller actor rate (beta 0.003, not 0.01) and less
+    exploration noise (sigma 0.1, not 0.2). Measured on paper_1v1's 200 evaluation starts
+    (seeds 0 / 1 / 2; 2 cores shared with other work): the defaults swing between 0.86 and
+    0.91 from 100k env-steps on; beta 0.003 and sigma 0.1 reach 0.98 / 0.96 at 1.2M; with
+    the narrower span 0.99 / 0.985 / 0.985 at 400k, after which the actor drifts (0.99 /
+    0.99 / 0.95 at 800k, seed 2 0.94 at 1.2M). The narrower span alone, at the default
+    rates, falls to 0.70 / 0.71 by 1.2M."""
 
     def __init__(
         self,

@@ -1,6 +1,15 @@
 """Stable-Baselines3 PPO on the Gymnasium single-agent views, behind the agent interface.
 
-- Observation: the full observation vector scaled by its bounds to [-1, 1] (``Scaled``).
+- Observation: the full observation vector scaled by its bounds to [-1, 1] (``Scaled``);
+  ``obs_spans`` (name -> half-width) scales the entries it names by a span of its own. The
+  bounds of ``los_rate`` and ``eps_dot`` (+-6.4 rad/s) are set by the capture geometry at
+  l/2, but the game lives within +-0.2 rad/s (both turn rates are about 0.2 rad/s): scaled by
+  their bounds they stay within +-0.03, and the net barely sees the rate proportional
+  navigation steers by.
+- Rewards: ``rewards`` changes the reward fields of the training games only
+  (``agents.training.training_config``), e.g. ``{"reward_far": 20.0}``: Eq. 45 zero beyond
+  20 px, the terminal +-1 left, whose discounting rewards the earliest capture. Evaluation
+  plays the game as it is.
 - Training: ``n_envs`` games at once, seeded, torch limited to ``torch_threads`` threads,
   the games cycling through the run's training starts. ``vec_env="batched"`` plays them on
   batched arenas in one pymunk space (``twocars.sb3.BatchedVecEnv``); ``"dummy"`` on copies
@@ -124,7 +133,7 @@ class PPOAgent(Agent):
     batched = True
     benchmark_roles = ("pursuer", "evader")  # it learns either side
     converged = Converged(
-        env_steps=3_000_000,
+        env_steps=1_000_000,
         hyperparameters={
             "n_envs": 64,
             "vec_env": "batched",
@@ -137,8 +146,15 @@ class PPOAgent(Agent):
                 "learning_rate": 0.0005,
             },
         },
-        measured="TBD",
+        measured="paper_1v1, 200 held-out starts, seeds 0/1/2: capture 0.995/1.000/0.995, "
+        "time ratio 1.010/1.008/1.009, 35-86 s of training (2 busy cores)",
     )
+    """The converged track: 1M env-steps on 64 batched arenas, rollouts of 256 steps
+    (16,384 env-steps), minibatches of 1024, 5 epochs, learning rate 5e-4, SB3's default net
+    (two layers of 64, tanh), gamma 0.99; the rates scaled by ``obs_spans`` and Eq. 45 cut
+    off beyond 20 px in training (the module docstring). Measured on paper_1v1's evaluation
+    starts (seed 0): 0.96 capture at 400k, 1.00 from 500k on; without the span 0.88-0.895
+    up to 6M, without the reward change 0.965 at 1M, with ``log_std_init=-1`` 0.56 at 2M."""
 
     def __init__(
         self,

@@ -7,7 +7,8 @@ proliferate (Section 1). This baseline makes the comparison concrete:
   over the same spans as the fuzzy sets (Fig. 18), values beyond the span in the end cells;
 - actions: ``n_actions`` evenly spaced steering values over [-1, 1];
 - epsilon-greedy exploration, epsilon falling linearly from ``epsilon_start`` to
-  ``epsilon_end`` over the training budget; greedy ties (unvisited cells) go to the
+  ``epsilon_end`` over the training budget (and the learning rate, if ``alpha_end`` is set,
+  from ``alpha`` to it); greedy ties (unvisited cells) go to the
   gentlest steering;
 - the same reinforcement (Eq. 45 from the observed distances) and discount (0.95), the
   update ``Q(s, a) += alpha (r + gamma max_a' Q(s', a') - Q(s, a))`` (0 after the end).
@@ -41,6 +42,9 @@ class QParams:
     n_actions: int = 5
     """Steering values, evenly spaced over [-1, 1]."""
     alpha: float = 0.1
+    alpha_end: float | None = None
+    """Learning rate at the end of the budget: alpha falls linearly to it over ``games``
+    games, as epsilon does (None: alpha throughout)."""
     gamma: float = 0.95
     epsilon_start: float = 0.3
     epsilon_end: float = 0.01
@@ -62,6 +66,8 @@ class QParams:
             raise ValueError(
                 f"alpha in (0, 1] and gamma in [0, 1) are required, got {self.alpha}, {self.gamma}"
             )
+        if self.alpha_end is not None and not 0 < self.alpha_end <= self.alpha:
+            raise ValueError(f"alpha_end must be in (0, alpha], got {self.alpha_end}")
         if not 0 <= self.epsilon_end <= self.epsilon_start <= 1:
             raise ValueError("0 <= epsilon_end <= epsilon_start <= 1 is required")
         if self.reward not in ("eq45", "env"):
@@ -143,6 +149,15 @@ class QLearning(Agent):
         frac = min(self.games_played / max(p.games, 1), 1.0)
         return p.epsilon_start + (p.epsilon_end - p.epsilon_start) * frac
 
+    @property
+    def alpha(self) -> float:
+        """The learning rate now: ``alpha``, falling to ``alpha_end`` (if set) over ``games``."""
+        p = self.params
+        if p.alpha_end is None:
+            return p.alpha
+        frac = min(self.games_played / max(p.games, 1), 1.0)
+        return p.alpha + (p.alpha_end - p.alpha) * frac
+
     def _random(self) -> float:
         if not self._uniform:
             self._uniform = self._rng.random(4096).tolist()
@@ -182,7 +197,7 @@ class QLearning(Agent):
         r = self._eq45(obs, next_obs) if p.reward == "eq45" else reward
         target = r if terminated else r + p.gamma * max(self.q[self.state(next_obs)])
         row = self.q[s]
-        row[a] += p.alpha * (target - row[a])
+        row[a] += self.alpha * (target - row[a])
 
     # ---- saving -------------------------------------------------------------------------
     @property

@@ -53,18 +53,23 @@ class BatchedQLearning(QLearning):
     training = "own"  # its batched loop (``train``); it keeps the online ``learn``
     benchmark_tracks = ("converged",)  # on the paper track it is ``qlearning``'s learner
     converged = Converged(
-        env_steps=3_000_000,
+        env_steps=12_000_000,
         hyperparameters={
+            "arenas": 256,
             "inputs": ["eps", "los_rate"],
-            "spans": [[-1.0, 1.0], [-0.2, 0.2]],
-            "bins": 11,
+            "spans": [[-1.0, 1.0], [-0.08, 0.08]],
+            "bins": 15,
             "n_actions": 9,
+            "reward": "env",
+            "rewards": {"reward_far": 20.0},
+            "gamma": 0.98,
             "alpha": 0.1,
-            "epsilon_start": 0.3,
-            "epsilon_end": 0.01,
-            "games": 40_000,
+            "alpha_end": 0.01,
+            "epsilon_start": 0.1,
+            "epsilon_end": 0.0,
+            "games": 180_000,
         },
-        measured="placeholder, replaced by the measured figures",
+        measured="PENDING",
     )
 
     def __init__(
@@ -183,7 +188,7 @@ class BatchedQLearning(QLearning):
             count = np.bincount(cell, minlength=n_cells)
             error = np.bincount(cell, target - flat[cell], minlength=n_cells)
             hit = count > 0
-            flat[hit] += p.alpha * error[hit] / count[hit]
+            flat[hit] += self.alpha * error[hit] / count[hit]
             for code in outcome[:, mine][live & (outcome[:, mine] > 0)].tolist():
                 report.outcomes[OUTCOMES[code]] = report.outcomes.get(OUTCOMES[code], 0) + 1
             done = np.flatnonzero(game.over() & playing)

@@ -155,6 +155,27 @@ def test_the_suites_plan_both_tracks():
     assert {s.track for s in quick} == {"paper"}
 
 
+def test_track_misuse_is_a_one_line_error(capsys):
+    for argv, message in (
+        (["--track", "fast"], "invalid choice"),
+        (["--track", "paper", "--steps", "10"], "--steps sets the converged track's budget"),
+        (["--steps", "0"], "--steps must be >= 1"),
+        (["--suite", "paper", "--track", "converged"], "--track does not apply"),
+    ):
+        with pytest.raises(SystemExit):
+            bench.main(argv)
+        assert message in capsys.readouterr().err.strip().splitlines()[-1]
+
+
+def test_list_shows_each_runs_track(capsys):
+    bench.main(["--track", "paper", "--scenarios", "paper_1v1", "--list"])
+    paper = capsys.readouterr().out
+    assert "track=paper" in paper and "track=converged" not in paper
+    bench.main(["--list"])
+    both = capsys.readouterr().out
+    assert "ppo__paper_1v1__seed0__converged  track=converged budget=" in both
+
+
 def test_a_paper_track_key_is_the_key_before_tracks():
     spec = RunSpec("facl", "paper_1v1", 0, 10, 5)
     old = {k: v for k, v in spec.__dict__.items() if k != "track"}
@@ -253,3 +274,14 @@ def test_the_tracks_table_puts_both_tracks_side_by_side():
 def test_declarations_still_checked_for_every_agent():
     for name in registry.available():
         check_declarations(registry.agent_class(name))
+
+
+@pytest.mark.slow
+def test_plain_sb3_on_the_gymnasium_view_captures_as_often_as_pure_pursuit():
+    """PPO with SB3's defaults on ``make_vec_env("twocars/Pursuer-v0", n_envs=8,
+    env_kwargs={"normalize": True})`` for 300k steps (about 4 minutes on 2 busy cores;
+    measured: 0.73 against pure pursuit's 0.67 on these 200 starts, seed 0)."""
+    from benchmarks.plain_sb3 import measure
+
+    result = measure(300_000, seed=0, n_eval=200)
+    assert result["ppo_capture_rate"] >= result["pure_pursuit_capture_rate"]
