@@ -6,10 +6,6 @@
   l/2, but the game lives within +-0.2 rad/s (both turn rates are about 0.2 rad/s): scaled by
   their bounds they stay within +-0.03, and the net barely sees the rate proportional
   navigation steers by.
-- Rewards: ``rewards`` changes the reward fields of the training games only
-  (``agents.training.training_config``), e.g. ``{"reward_far": 20.0}``: Eq. 45 zero beyond
-  20 px, the terminal +-1 left, whose discounting rewards the earliest capture. Evaluation
-  plays the game as it is.
 - Training: ``n_envs`` games at once, seeded, torch limited to ``torch_threads`` threads,
   the games cycling through the run's training starts. ``vec_env="batched"`` plays them on
   batched arenas in one pymunk space (``twocars.sb3.BatchedVecEnv``); ``"dummy"`` on copies
@@ -20,6 +16,11 @@
   realism options. The budget is counted in env-steps (``steps_per_game`` x games for the
   benchmark's game budgets).
 - The other side is scripted (``twocars.single_agent``), or any policy given per agent.
+- ``rewards`` changes the reward fields of the training games only
+  (``agents.training.training_config``): ``{"step_reward_weight": 0.0}`` learns from the
+  outcome alone, as the converged track does (the discounted terminal +-1 rewards the
+  earliest capture; Eq. 45 rewards closing fast, not capturing soon). Evaluation plays the
+  game as it is.
 - Saving (``baselines.ppo_format``): like every agent, an ``.npz`` of plain arrays with the
   JSON header (``Agent.save``): the policy's ``state_dict`` (``policy.<key>``), Adam's moments
   (``optimizer.<i>.step|exp_avg|exp_avg_sq``), the observation scaling (``centre``,
@@ -146,15 +147,17 @@ class PPOAgent(Agent):
                 "learning_rate": 0.0005,
             },
         },
-        measured="paper_1v1, 200 held-out starts, seeds 0/1/2: capture 0.995/1.000/0.995, "
-        "time ratio 1.010/1.008/1.009, 35-86 s of training (2 busy cores)",
+        measured="paper_1v1, 200 held-out starts, seeds 0/1/2: capture 0.995/0.995/0.995, "
+        "time ratio 1.008/1.009/1.008, 34-49 s of training (2 cores, a load of about 4)",
     )
     """The converged track: 1M env-steps on 64 batched arenas, rollouts of 256 steps
     (16,384 env-steps), minibatches of 1024, 5 epochs, learning rate 5e-4, SB3's default net
-    (two layers of 64, tanh), gamma 0.99; the rates scaled by ``obs_spans`` and Eq. 45 cut
-    off beyond 20 px in training (the module docstring). Measured on paper_1v1's evaluation
-    starts (seed 0): 0.96 capture at 400k, 1.00 from 500k on; without the span 0.88-0.895
-    up to 6M, without the reward change 0.965 at 1M, with ``log_std_init=-1`` 0.56 at 2M."""
+    (two layers of 64, tanh), gamma 0.99; the rates scaled by ``obs_spans`` and the outcome
+    alone rewarded in training (``rewards={"step_reward_weight": 0.0}``; the module docstring). Measured on
+    paper_1v1's evaluation starts (seed 0), with Eq. 45 cut off beyond 20 px (the same
+    outcome-only reward but for the last 20 px): 0.96 capture at 400k, 1.00 from 500k on;
+    without the span 0.88-0.895 up to 6M, without the reward change 0.965 at 1M, with
+    ``log_std_init=-1`` 0.56 at 2M; with the outcome alone 0.995 from 750k on."""
 
     def __init__(
         self,

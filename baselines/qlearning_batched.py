@@ -69,8 +69,19 @@ class BatchedQLearning(QLearning):
             "epsilon_end": 0.0,
             "games": 180_000,
         },
-        measured="PENDING",
+        measured="paper_1v1, 200 held-out starts, seeds 0/1/2: capture 0.955/0.94/0.93, "
+        "time ratio 1.010-1.011, 85-212 s of training (2 cores, a load of about 4)",
     )
+    """The converged track: 12M env-steps (about 208,000 games) on 256 arenas over
+    (eps, los_rate), 15 x 15 cells spanning [-1, 1] rad and [-0.08, 0.08] rad/s (the range
+    where proportional navigation's command is not saturated), 9 steering values; the env's
+    reward with Eq. 45 cut off beyond 20 px (the discounted terminal +-1: the earliest
+    capture), gamma 0.98; epsilon 0.1 -> 0 and alpha 0.1 -> 0.01 over 180,000 games (about
+    10.4M env-steps), then greedy at alpha 0.01. Measured on seed 0 (the same starts, 2
+    busy cores): with Eq. 45 (any inputs, spans up to 2M env-steps) 0.38-0.57; the
+    terminal reward, narrow span and epsilon 0.1 -> 0 reach 0.76 at 2M and 0.87 at 5M but
+    the greedy table keeps oscillating (0.73-0.79 at epsilon 0.05 -> 0) until alpha falls;
+    alpha 0.3 0.68; 512 arenas 0.80 at 12M (each step's mean update averages more)."""
 
     def __init__(
         self,
