@@ -1,11 +1,9 @@
 """Stable-Baselines3 PPO on the Gymnasium single-agent views, behind the agent interface.
 
 - Observation: the full observation vector scaled by its bounds to [-1, 1] (``Scaled``);
-  ``obs_spans`` (name -> half-width) scales the entries it names by a span of its own. The
-  bounds of ``los_rate`` and ``eps_dot`` (+-6.4 rad/s) are set by the capture geometry at
-  l/2, but the game lives within +-0.2 rad/s (both turn rates are about 0.2 rad/s): scaled by
-  their bounds they stay within +-0.03, and the net barely sees the rate proportional
-  navigation steers by.
+  ``obs_spans`` (name -> half-width) scales the entries it names by a span of its own: the
+  bounds of ``los_rate`` and ``eps_dot`` (+-6.4 rad/s, the capture geometry's) put the
+  game's rates (within +-0.2 rad/s) within +-0.03, where the net barely sees them.
 - Training: ``n_envs`` games at once, seeded, torch limited to ``torch_threads`` threads,
   the games cycling through the run's training starts. ``vec_env="batched"`` plays them on
   batched arenas in one pymunk space (``twocars.sb3.BatchedVecEnv``); ``"dummy"`` on copies
@@ -150,14 +148,11 @@ class PPOAgent(Agent):
         measured="paper_1v1, 200 held-out starts, seeds 0/1/2: capture 0.995/0.995/0.995, "
         "time ratio 1.008/1.009/1.008, 34-49 s of training (2 cores, a load of about 4)",
     )
-    """The converged track: 1M env-steps on 64 batched arenas, rollouts of 256 steps
-    (16,384 env-steps), minibatches of 1024, 5 epochs, learning rate 5e-4, SB3's default net
-    (two layers of 64, tanh), gamma 0.99; the rates scaled by ``obs_spans`` and the outcome
-    alone rewarded in training (``rewards={"step_reward_weight": 0.0}``; the module docstring). Measured on
-    paper_1v1's evaluation starts (seed 0), with Eq. 45 cut off beyond 20 px (the same
-    outcome-only reward but for the last 20 px): 0.96 capture at 400k, 1.00 from 500k on;
-    without the span 0.88-0.895 up to 6M, without the reward change 0.965 at 1M, with
-    ``log_std_init=-1`` 0.56 at 2M; with the outcome alone 0.995 from 750k on."""
+    """The converged track: 1M env-steps on 64 batched arenas, rollouts of 256 steps,
+    minibatches of 1024, 5 epochs, lr 5e-4, SB3's default net (64-64 tanh), gamma 0.99; the
+    rates scaled by ``obs_spans``, the outcome alone rewarded (``step_reward_weight`` 0). On
+    paper_1v1's starts (seed 0): 0.995 from 750k on; without the span 0.88-0.895 up to 6M,
+    without the reward change 0.965 at 1M, with ``log_std_init=-1`` 0.56 at 2M (README)."""
 
     def __init__(
         self,
