@@ -17,9 +17,8 @@ What an agent can do is declared, as class attributes checked when the class is 
 inside the game loop, or ``"own"``: ``train``), ``batched`` (``batch`` is an array version of
 ``act``), ``needs_opponent`` (``"any"`` or ``"scripted"``), ``benchmark_roles`` (the sides
 the benchmark's suites play it on), ``sees_state`` (it plans on the game's global state,
-handed to ``see_state``) and ``converged`` (its budget and settings on the benchmark's
-converged track, ``agents.tracks``). ``agents.registry.register`` makes a class available by
-name, the only way an agent is registered.
+handed to ``see_state``) and its tracks (``agents.tracks``). ``agents.registry.register``
+makes a class available by name, the only way an agent is registered.
 
 Saved agents are an ``.npz`` of plain arrays plus a JSON header (``agents.files``), read
 without pickle: loading never executes code from the file. The header may name only a
@@ -119,12 +118,9 @@ class Agent:
     ``see_state`` after the reset and after every step, before the cars act. The batched
     arenas hand no state, so such an agent is not ``batched``."""
     benchmark_tracks: ClassVar[tuple[str, ...]] = TRACKS
-    """The tracks the benchmark's suites play it on (``agents.tracks.TRACKS``); e.g. an
-    agent whose paper-track run would repeat another's declares ``("converged",)``."""
+    """The tracks the benchmark's suites play it on (``agents.tracks.TRACKS``)."""
     converged: ClassVar[Converged | None] = None
-    """Its converged-track budget (env-steps) and tuned hyper-parameters
-    (``agents.tracks.Converged``); only an agent with its own loop (``training = "own"``,
-    whose ``train`` takes ``env_steps``) declares one. None: the paper track only."""
+    """Its converged-track budget and settings (``agents.tracks.Converged``), or None."""
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -189,13 +185,9 @@ class Agent:
         every car of its role against ``opponents`` (car -> policy: a scripted law or another
         agent, which acts greedily), from ``starts`` in order, then from a sampler seeded with
         ``seed`` (or by the agent's own seed); a progress bar if ``progress``. Returns what it
-        cost and how its games ended (``agents.training.TrainingReport``).
-
-        ``env_steps``: the budget in env-steps instead (``games`` is then ignored; the
-        converged track's). ``evaluate(agent)`` every ``evaluate_every`` env-steps adds a
-        point to the report's learning curve (with ``games``, ``env_steps`` and
-        ``wall_time_s``, the training time so far, evaluations excluded); evaluating
-        changes nothing the training does (the agent's generators are not touched)."""
+        cost and how its games ended (``agents.training.TrainingReport``). ``env_steps``: the
+        budget in env-steps instead; ``evaluate(agent)`` every ``evaluate_every`` env-steps
+        adds a learning-curve point (evaluations excluded from its ``wall_time_s``)."""
         raise NotImplementedError(
             f"{self.name} has no training loop of its own (training={self.training!r})"
         )
