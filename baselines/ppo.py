@@ -145,8 +145,8 @@ class PPOAgent(Agent):
                 "learning_rate": 0.0005,
             },
         },
-        measured="paper_1v1, 200 held-out starts, seeds 0/1/2: capture 0.995/0.995/0.995, "
-        "time ratio 1.008/1.009/1.008, 34-49 s of training (2 cores, a load of about 4)",
+        measured="paper_1v1, 200 held-out starts, seeds 0/1/2: capture 0.995/1.000/1.000, "
+        "time ratio 1.008/1.008/1.009, 38-59 s of training (2 cores, a load of about 4)",
     )
     """The converged track: 1M env-steps on 64 batched arenas, rollouts of 256 steps,
     minibatches of 1024, 5 epochs, lr 5e-4, SB3's default net (64-64 tanh), gamma 0.99; the
