@@ -101,11 +101,14 @@ def _legend(fig: Any, agents: list[str]) -> None:
     for a in agents:
         color, marker, line = label_style(a)
         handles.append(Line2D([], [], color=color, marker=marker, linestyle=line, label=a))
+    columns = max(1, min(len(agents), 8, int(fig.get_figwidth() // 2.4)))  # as wide as it
+    fig.legend_rows = -(-len(agents) // columns)
+    fig.set_figheight(fig.get_figheight() + 0.3 * (fig.legend_rows - 1))  # room for its rows
     below_title = (0.3 + 0.3 * fig.title_lines) / fig.get_figheight()
     fig.legend(
         handles=handles,
         loc="upper center",
-        ncol=min(len(agents), 8),
+        ncol=columns,
         bbox_to_anchor=(0.5, 1.0 - below_title),
         fontsize=10,
         frameon=False,
@@ -114,7 +117,7 @@ def _legend(fig: Any, agents: list[str]) -> None:
 
 def _finish(fig: Any, legend: bool = False) -> None:
     """Lay the panels out under the title (and the legend)."""
-    top = 0.15 + 0.3 * fig.title_lines + (0.35 if legend else 0.0)
+    top = 0.15 + 0.3 * fig.title_lines + (0.3 * fig.legend_rows + 0.05 if legend else 0.0)
     fig.tight_layout(rect=(0, 0, 1, 1.0 - top / fig.get_figheight()))
 
 
