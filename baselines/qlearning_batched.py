@@ -70,7 +70,7 @@ class BatchedQLearning(QLearning):
             "games": 180_000,
         },
         measured="paper_1v1, 200 held-out starts, seeds 0/1/2: capture 0.955/0.94/0.93, "
-        "time ratio 1.010-1.011, 85-212 s of training (2 cores, a load of about 4)",
+        "time ratio 1.010-1.011, 52-71 s of training (2 cores, two at a time)",
     )
     """The converged track: 12M env-steps (about 208,000 games) on 256 arenas over
     (eps, los_rate), 15 x 15 cells spanning [-1, 1] rad and [-0.08, 0.08] rad/s (the range
