@@ -53,8 +53,10 @@ METRICS = (
     "env_steps",
 )
 """The figures every ok record has (number, or null when missing)."""
+OPTIONAL_METRICS = ("exploitability", "br_capture_rate")
+"""The figures of some scenarios' records only (``Scenario.best_response``)."""
 
-RATES = ("capture_rate", "escape_rate")
+RATES = ("capture_rate", "escape_rate", "br_capture_rate")
 
 
 def run_key(spec: Mapping[str, Any]) -> str:

@@ -39,6 +39,7 @@ COLUMNS = (
     ("mean_time_ratio", "time / optimal", "{:.4f}"),
     ("train_wall_time_s", "train time (s)", "{:.1f}"),
     ("env_steps", "env-steps", "{:.0f}"),
+    ("exploitability", "exploitability", "{:.3f}"),
 )
 
 

@@ -313,6 +313,13 @@ def _execute(spec: RunSpec, agents_dir: str = "") -> dict[str, Any]:
         result["agent_files"] = save_agents(
             agents_dir, agent_files(spec.run_id, {**co_learners, **own_learners}, agent)
         )
+    if scenario.exploited:  # the pursuer frozen, evaders trained against it
+        from benchmarks.exploit import best_response_metrics
+
+        pursuer = policies()["pursuer_0"]
+        found = best_response_metrics(scenario, config, pursuer, spec.seed, evaluation, spec.budget)
+        result["exploit"] = {"learner": found.pop("learner")}
+        metrics.update(found)
     if scenario.robustness:
         result["robustness"] = {}
         for label, overrides in DISTURBANCES.items():

@@ -132,6 +132,10 @@ class Scenario:
     headline: bool = False
     """The benchmark's headline game: the default suite runs both tracks on it (the
     converged one only here; ``--suite full`` runs it on every scenario)."""
+    exploited: bool = False
+    """Also train evaders against the benchmarked pursuer, frozen, once it is evaluated
+    (``benchmarks.exploit``): its capture rate against the best one found, and its
+    exploitability (the drop from the capture rate against the scenario's evader). 1v1."""
 
     def __post_init__(self) -> None:
         for key in ("name", "description", "preset", "opponent"):
@@ -148,6 +152,8 @@ class Scenario:
             raise ValueError(
                 f"Scenario.test_start must be one of {sorted(NAMED_STARTS)}, got {self.test_start!r}"
             )
+        if self.exploited and (self.role != "pursuer" or self.opponent_learns()):
+            raise ValueError("Scenario.exploited evaluates a pursuer against a fixed evader")
         object.__setattr__(self, "overrides", dict(self.overrides))
 
     @property
@@ -279,6 +285,17 @@ BUILTIN = (
         reference_note="none: the solver predicts the target-seeking evader; against the "
         "swerving one captures can beat its times",
         test_start="paper_test",
+    ),
+    Scenario(
+        "best_response",
+        "the paper's game, then the pursuer frozen and evaders trained to beat it (PPO and the "
+        "fuzzy actor-critic, the better kept): its exploitability",
+        start_filter=CAPTURABLE,
+        reference=OPTIMAL,
+        reference_agent="optimal",
+        reference_note="the time-optimal interception of the target-seeking evader; the best "
+        "response found is a lower bound on the pursuer's exploitability",
+        exploited=True,
     ),
 )
 SCENARIOS: dict[str, Scenario] = {}

@@ -36,6 +36,9 @@ class Suite:
     declaring ``Scenario.headline`` (the paper's game)."""
     steps: int = 0
     """Converged-track env-steps per learning run (0: each agent's declared budget)."""
+    best_response_learners: bool = False
+    """Whether an ``exploited`` scenario (the pursuer against best responses) runs the
+    learners too (else the fixed laws only)."""
 
     def __post_init__(self) -> None:
         bad = [t for t in self.tracks if t not in TRACKS]
@@ -63,6 +66,7 @@ class Suite:
                 tracks=tuple(map(str, data.get("tracks", ("paper",)))),
                 converged_everywhere=bool(data.get("converged_everywhere", True)),
                 steps=int(data.get("steps", 0)),
+                best_response_learners=bool(data.get("best_response_learners", False)),
             )
         except (KeyError, TypeError, ValueError) as err:
             raise ValueError(f"not a suite: {err!r}") from None
@@ -73,7 +77,9 @@ SUITES: dict[str, Suite | None] = {
     # both tracks, the converged one on the headline game only (<= 15 minutes on 2 cores)
     "default": Suite(None, None, (0, 1, 2), 1100, 200, 110, 50, TRACKS, converged_everywhere=False),
     # the headline figures: both tracks, every scenario, 10 seeds
-    "full": Suite(None, None, tuple(range(10)), 1100, 200, 110, 50, TRACKS),
+    "full": Suite(
+        None, None, tuple(range(10)), 1100, 200, 110, 50, TRACKS, best_response_learners=True
+    ),
     "paper": None,  # benchmarks.paper: its own pipeline and report
 }
 
@@ -91,6 +97,13 @@ def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
                 continue
             if suite.agents is None and track not in agent_class(agent).benchmark_tracks:
                 continue  # as benchmark_roles: the suites' own choice; a named agent runs
+            if (
+                scenario.exploited
+                and suite.agents is None
+                and not suite.best_response_learners
+                and agent_class(agent).training != "none"
+            ):
+                continue  # the suite's choice: best responses to the fixed laws only
             label = f"{agent} x {scenario_name}" + (f" ({track})" if track != "paper" else "")
             reason = compatible(agent, scenario)
             if reason:

@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from benchmarks import run as bench
-from benchmarks.records import METRICS, SPEC_FIELDS, read_record, validate_record
+from benchmarks.records import METRICS, OPTIONAL_METRICS, SPEC_FIELDS, read_record, validate_record
 from benchmarks.report import COLUMNS
 from benchmarks.runner import RunSpec, execute, start_set
 
@@ -163,7 +163,7 @@ def test_quick_sweep_writes_records_and_report_and_resumes(tmp_path, capsys):
 
 def test_the_record_schema_knows_every_spec_field():
     assert list(SPEC_FIELDS) == [f.name for f in fields(RunSpec)]
-    assert {m for m, _, _ in COLUMNS} <= set(METRICS)
+    assert {m for m, _, _ in COLUMNS} <= set(METRICS) | set(OPTIONAL_METRICS)
 
 
 def test_same_spec_same_record(tmp_path):
