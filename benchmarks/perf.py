@@ -246,7 +246,7 @@ def plot_scaling(result: dict[str, Any], path: str) -> None:
     ax.set_yscale("log")
     ax.set_xlabel("parallel arenas (envs)")
     ax.set_ylabel("env-steps per second")
-    ax.set_title("Batched env-steps per second against the number of arenas (random actions)")
+    ax.set_title("Env-steps per second against the number of arenas (random actions)")
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     fig.tight_layout()
