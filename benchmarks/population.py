@@ -12,18 +12,14 @@ from typing import Any
 
 from agents.registry import make_agent
 from agents.training import draw_starts
+from baselines.ppo import PPOAgent
 from benchmarks.exploit import capturable_filter, rates, train_evader
 from twocars.config import make_config
 from twocars.io import write_json_atomic
 from twocars.policies import Policy, default_evader
 
-PPO_PURSUER: dict[str, Any] = {
-    "n_envs": 64,
-    "steps_per_game": 1,
-    "vec_env": "batched",
-    "ppo_kwargs": {"n_steps": 64, "batch_size": 1024, "n_epochs": 5, "learning_rate": 3e-4},
-}
-"""The population-trained pursuer's PPO (``population``)."""
+PPO_PURSUER: dict[str, Any] = {**dict(PPOAgent.converged.hyperparameters), "steps_per_game": 1}
+"""The population-trained pursuer: the converged track's PPO (``baselines.ppo``)."""
 
 
 def population(
@@ -31,11 +27,13 @@ def population(
     rounds: int = 3,
     seed: int = 0,
     pursuer_steps: int = 300_000,
+    first_steps: int = PPOAgent.converged.env_steps if PPOAgent.converged else 1_000_000,
     ppo_steps: int = 1_000_000,
     n_eval: int = 300,
 ) -> dict[str, Any]:
     """A pursuer trained against a growing population of best responses (PSRO-style): round
-    0 trains a PPO pursuer against the scripted evader; each round then fits a best response
+    0 trains a PPO pursuer (the converged track's settings, ``first_steps``) against the
+    scripted evader; each round then fits a best response
     (PPO, ``PPO_EVADER``) to the current pursuer, adds it to the pool and trains the pursuer
     ``pursuer_steps`` more env-steps against the pool (each member in turn, an equal share).
     Reports, round by round, the pursuer's capture rate on held-out capturable starts against
@@ -48,7 +46,7 @@ def population(
     scripted = default_evader(config)
     pool: list[Policy] = [scripted]
     rows = []
-    pursuer.train(pursuer_steps, {"evader_0": scripted})
+    pursuer.train(first_steps, {"evader_0": scripted})
     for k in range(rounds + 1):
         t0 = time.perf_counter()
         evader, _ = train_evader("ppo", config, pursuer, seed + 100 * k, ppo_steps, 1)
