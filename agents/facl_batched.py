@@ -26,8 +26,6 @@ Registered as ``facl_batched`` (the inputs of ``facl_improved``).
 
 from __future__ import annotations
 
-import sys
-import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -38,10 +36,10 @@ from agents.base import Agent
 from agents.facl import ImprovedFACL
 from agents.registry import register
 from agents.tracks import Converged
-from agents.training import Checkpoints, TrainingReport, check_budget, draw_starts
+from agents.training import Checkpoints, TrainingReport, batched_plan
 from twocars.config import GameConfig
 from twocars.policies import Policy
-from twocars.starts import Start, StartPool
+from twocars.starts import Start
 
 
 @register("facl_batched")
@@ -111,34 +109,12 @@ class BatchedFACL(ImprovedFACL):
         from twocars.policies import steer_many
 
         cfg, p = self.config, self.params
-        names = cfg.agents
-        mine = [k for k, a in enumerate(names) if a.startswith(self.role)]
-        others = [k for k, a in enumerate(names) if k not in mine]
-        missing = [names[k] for k in others if names[k] not in opponents]
-        if missing:
-            raise ValueError(f"no policy for the scripted agents {missing}")
-        laws = [opponents[names[k]] for k in others]
-        check_budget(games, env_steps)
         report = TrainingReport()
-        if env_steps is not None:  # games without end: starts drawn as they are needed
-            games = sys.maxsize
-            pool = StartPool(cfg, np.random.default_rng(seed), 4 * self.arenas)
-            starts = list(starts)
-        else:
-            pool = None
-            starts = list(starts[:games])
-            if len(starts) < games:
-                t0 = time.perf_counter()
-                starts += draw_starts(cfg, games - len(starts), seed)
-                report.starts_time_s = time.perf_counter() - t0
+        mine, others, laws, games, next_starts = batched_plan(
+            cfg, self.role, opponents, games, env_steps, starts, seed, self.arenas, report
+        )
         if games == 0:
             return report
-
-        def next_starts(first: int, count: int) -> list[Start]:
-            given = starts[first : first + count]
-            if pool is not None and len(given) < count:
-                given = given + pool.take_starts(count - len(given))
-            return given
 
         n = min(self.arenas, games)
         game = BatchGame(cfg, n)

@@ -10,6 +10,7 @@ none are given, from the seeded sampler (optionally filtered, e.g. by condition 
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
@@ -24,7 +25,7 @@ from agents.loop import Step, play_game
 from twocars.config import GameConfig
 from twocars.outcomes import OUTCOMES
 from twocars.policies import Policy
-from twocars.starts import Start, StartFilter, sample_start
+from twocars.starts import Start, StartFilter, StartPool, sample_start
 
 
 @dataclass
@@ -133,6 +134,51 @@ def draw_starts(
         sample_start(config, rng, start_filter)
         for _ in tqdm(range(n), desc="drawing starts", disable=not progress, leave=False)
     ]
+
+
+def batched_plan(
+    config: GameConfig,
+    role: str,
+    opponents: Mapping[str, Policy],
+    games: int,
+    env_steps: int | None,
+    starts: Sequence[Start],
+    seed: int,
+    arenas: int,
+    report: TrainingReport,
+) -> tuple[list[int], list[int], list[Policy], int, Callable[[int, int], list[Start]]]:
+    """What a learner's own loop on batched arenas plays: its cars and the others, the
+    others' policies, the number of games (unbounded with ``env_steps``) and the starts
+    of games ``first .. first + count - 1`` (``starts`` in order, then drawn with ``seed``:
+    all at once for ``games``, from a pool as needed for ``env_steps``; the drawing time
+    goes into ``report``)."""
+    names = config.agents
+    mine = [k for k, a in enumerate(names) if a.startswith(role)]
+    others = [k for k, a in enumerate(names) if k not in mine]
+    missing = [names[k] for k in others if names[k] not in opponents]
+    if missing:
+        raise ValueError(f"no policy for the scripted agents {missing}")
+    laws = [opponents[names[k]] for k in others]
+    check_budget(games, env_steps)
+    pool: StartPool | None = None
+    if env_steps is not None:  # games without end: starts drawn as they are needed
+        games = sys.maxsize
+        pool = StartPool(config, np.random.default_rng(seed), 4 * arenas)
+        given = list(starts)
+    else:
+        given = list(starts[:games])
+        if len(given) < games:
+            t0 = time.perf_counter()
+            given += draw_starts(config, games - len(given), seed)
+            report.starts_time_s = time.perf_counter() - t0
+
+    def next_starts(first: int, count: int) -> list[Start]:
+        out = given[first : first + count]
+        if pool is not None and len(out) < count:
+            out = out + pool.take_starts(count - len(out))
+        return out
+
+    return mine, others, laws, games, next_starts
 
 
 def train_online(

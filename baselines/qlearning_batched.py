@@ -22,7 +22,6 @@ loads the same arrays.
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -35,14 +34,13 @@ from agents.tracks import Converged
 from agents.training import (
     Checkpoints,
     TrainingReport,
-    check_budget,
-    draw_starts,
+    batched_plan,
     training_config,
 )
 from baselines.qlearning import QLearning
 from twocars.config import GameConfig
 from twocars.policies import Policy
-from twocars.starts import Start, StartPool
+from twocars.starts import Start
 
 
 @register("qlearning_batched")
@@ -129,32 +127,12 @@ class BatchedQLearning(QLearning):
         from twocars.policies import steer_many
 
         cfg, p = self.config, self.params
-        names = cfg.agents
-        mine = [k for k, a in enumerate(names) if a.startswith(self.role)]
-        others = [k for k, a in enumerate(names) if k not in mine]
-        missing = [names[k] for k in others if names[k] not in opponents]
-        if missing:
-            raise ValueError(f"no policy for the scripted agents {missing}")
-        laws = [opponents[names[k]] for k in others]
-        check_budget(games, env_steps)
         report = TrainingReport()
-        pool = None
-        if env_steps is not None:  # games without end: starts drawn as they are needed
-            games = sys.maxsize
-            pool = StartPool(cfg, np.random.default_rng(seed), 4 * self.arenas)
-            starts = list(starts)
-        else:
-            starts = list(starts[:games])
-            if len(starts) < games:
-                starts += draw_starts(cfg, games - len(starts), seed)
+        mine, others, laws, games, next_starts = batched_plan(
+            cfg, self.role, opponents, games, env_steps, starts, seed, self.arenas, report
+        )
         if games == 0:
             return report
-
-        def next_starts(first: int, count: int) -> list[Start]:
-            given = list(starts[first : first + count])
-            if pool is not None and len(given) < count:
-                given += pool.take_starts(count - len(given))
-            return given
 
         q = np.asarray(self.q, dtype=np.float64)
         n_cells = q.size
