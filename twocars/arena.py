@@ -41,7 +41,7 @@ try:
 except ImportError:  # pragma: no cover - depends on pymunk's internals
     _chipmunk = None
 # not Body.__setattr__, a Python-level hook (mypy reads a property with a setter as an overload)
-_set_velocity: Callable[[pymunk.Body, tuple[float, float]], None]
+_set_velocity: Callable[[pymunk.Body, Sequence[float]], None]
 _set_velocity = pymunk.Body.velocity.fset  # type: ignore[attr-defined]
 _CATEGORY = {PURSUER: 0b0001, EVADER: 0b0010, TARGET: 0b0100, WALL: 0b1000}
 _MASK = {PURSUER: 0b1010, EVADER: 0b1101, TARGET: 0b0010, WALL: 0b0011}  # whom each touches
@@ -149,12 +149,13 @@ class Arena:
         lag = self.config.actuator_lag
         fast = self.fast_path and _chipmunk is not None
         handles, bodies = self._handles, self.bodies
-        for i in live:
-            if lag:  # Tables 1-2: y[k+1] = a y[k] + (1 - a) y_steady, a per LAG_PERIOD
+        if lag:  # Tables 1-2: y[k+1] = a y[k] + (1 - a) y_steady, a per LAG_PERIOD
+            for i in live:
                 a_v, a_w = (p ** (dt / LAG_PERIOD) for p in self.poles[i])
                 turn[i] = a_w * turn[i] + (1.0 - a_w) * max_turn[i] * steering[i]
                 current[i] = a_v * current[i] + (1.0 - a_v) * speed[i]
-            else:
+        else:
+            for i in live:
                 turn[i] = max_turn[i] * steering[i]  # Eqs 19-20: theta' = (V / R) delta
         velocities = arc_velocities(current, turn, heading, dt, live)  # the arcs' chords
         x, y = self.x, self.y

@@ -14,7 +14,7 @@ from twocars import rules
 from twocars.actions import check_action_keys, steering_value
 from twocars.arena import Arena
 from twocars.config import GameConfig, make_config
-from twocars.observation import as_vector, bounds, index, markdown_table, rate_bound, relative
+from twocars.observation import PACK, as_vector, bounds, index, markdown_table, rate_bound, relative
 from twocars.outcomes import PLAYING, TIME_OUT
 from twocars.realism import Camera, jittered_dt
 from twocars.referee import End, Referee
@@ -294,7 +294,7 @@ class PursuitEvasionEnv(ParallelEnv):
             for i in stopped:  # a car put out by a contact stops turning: its last view
                 raw[i] = self._relative(i)
         t, infos = arena.time, {}
-        for i in playing:  # twocars.schema.car_info, inlined: the hot path
+        for i in playing:  # schema.car_info (and below, as_vector) inlined: the hot path
             pose = np.array((x[i], y[i], heading[i]))
             infos[names[i]] = {"pose": pose, "outcome": PLAYING, "time": t, "point": pose[:2]}
         if ended:
@@ -308,7 +308,7 @@ class PursuitEvasionEnv(ParallelEnv):
         if self._camera is not None:
             obs = self._camera.observe(arena, self._opponent, playing, raw, self._rng)
         else:
-            obs = {names[i]: as_vector(raw[i]) for i in playing}
+            obs = {names[i]: np.frombuffer(bytearray(PACK(*raw[i])), _F32) for i in playing}
         if self._keep:
             over = not arena.live
             self._referee.keep(over, ended, obs, rewards, terminations, truncations, infos)

@@ -88,14 +88,15 @@ PAPER_INPUTS = ("eps", "eps_dot")
 """The inputs of the paper's fuzzy controller (Section 7)."""
 
 
-_PACK = struct.Struct(f"{SIZE}f").pack
+PACK = struct.Struct(f"{SIZE}f").pack
+"""The kernel's floats as the bytes of a float32 observation (``as_vector``)."""
 
 
 def as_vector(values: tuple[float, ...]) -> np.ndarray:
     """The kernel's floats as a writable float32 observation (float32 rounding as numpy's):
     packed into a bytearray, 40% cheaper than ``np.array(values, np.float32)`` (measured;
-    the single env's hot path)."""
-    return np.frombuffer(bytearray(_PACK(*values)), np.float32)
+    the single env's hot path inlines it)."""
+    return np.frombuffer(bytearray(PACK(*values)), np.float32)
 
 
 def index(*names: str) -> np.ndarray:
