@@ -233,3 +233,24 @@ def test_step_reward_weight_zero_leaves_the_outcome_alone():
     assert rewards == {"pursuer_0": cfg.capture_reward, "evader_0": -cfg.capture_reward}
     with pytest.raises(ValueError, match="step_reward_weight must be >= 0"):
         twocars.make_config(step_reward_weight=-1.0)
+
+
+@pytest.mark.parametrize("target", [None, (200.0, 113.0)])
+def test_the_pair_kernel_is_two_calls_of_the_kernel_bit_for_bit(target):
+    """``relative_pair`` (the 1v1 hot path) equals ``relative`` from either car, exactly,
+    including cars closer than the kernel's minimum distance."""
+    from twocars.observation import relative, relative_pair
+
+    rng = np.random.default_rng(0)
+    for k in range(3000):
+        sx, sy, ox, oy = rng.uniform(0.0, 250.0, 4)
+        if k % 5 == 0:
+            ox, oy = sx + rng.normal() * 1e-3, sy
+        sth, oth = rng.uniform(-10.0, 10.0, 2)
+        sv, ov = rng.uniform(0.0, 20.0, 2)
+        sw, ow = rng.uniform(-1.0, 1.0, 2)
+        mine, theirs = relative_pair(sx, sy, sth, sv, sw, ox, oy, oth, ov, ow, target, 6.4, 5.0)
+        expected_mine = relative(sx, sy, sth, sv, sw, ox, oy, oth, ov, target, 6.4, 5.0)
+        expected_theirs = relative(ox, oy, oth, ov, ow, sx, sy, sth, sv, target, 6.4, 5.0)
+        assert np.array(mine).tobytes() == np.array(expected_mine).tobytes()
+        assert np.array(theirs).tobytes() == np.array(expected_theirs).tobytes()

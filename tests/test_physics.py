@@ -118,11 +118,12 @@ def test_pure_pursuit_from_the_paper_test_start():
     assert infos["pursuer_0"]["time"] == pytest.approx(7.0, abs=0.15)
 
 
-def test_fast_path_and_public_properties_give_the_same_game():
+@pytest.mark.parametrize("n_pursuers", [1, 2])
+def test_fast_path_and_public_properties_give_the_same_game(n_pursuers):
     """The arena's direct Chipmunk calls and pymunk's public properties agree exactly."""
     runs = []
     for fast in (True, False):
-        env = twocars.parallel_env(n_pursuers=2)
+        env = twocars.parallel_env(n_pursuers=n_pursuers)
         env._arena.fast_path = fast
         rng = np.random.default_rng(0)
         env.reset(seed=4)
@@ -133,3 +134,18 @@ def test_fast_path_and_public_properties_give_the_same_game():
             )
         runs.append(trace)
     assert_same(runs[0], runs[1])
+
+
+@pytest.mark.parametrize("n_pursuers", [1, 2])
+def test_the_arenas_positions_are_pymunks(n_pursuers):
+    """The arena mirrors Chipmunk's kinematic integration (p + v dt): its positions are the
+    bodies' own, bit for bit, over whole games."""
+    env = twocars.parallel_env(n_pursuers=n_pursuers)
+    rng = np.random.default_rng(1)
+    for seed in range(3):
+        env.reset(seed=seed)
+        arena = env._arena
+        while env.agents:
+            env.step({a: rng.uniform(-1, 1, 1).astype(np.float32) for a in env.agents})
+            for i in range(arena.n_cars):
+                assert (arena.x[i], arena.y[i]) == tuple(arena.bodies[i].position)

@@ -161,13 +161,14 @@ class Arena:
         x, y = self.x, self.y
         # the heading as pymunk would integrate an angle (a + w dt), which it does not need
         if fast:  # Chipmunk's step itself: no body is added or removed while it runs
+            set_velocity = _chipmunk.cpBodySetVelocity
             for i, velocity in zip(live, velocities, strict=True):
-                _chipmunk.cpBodySetVelocity(handles[i], velocity)
-            _chipmunk.cpSpaceStep(self._space_handle, dt)
-            for i in live:
-                p = _chipmunk.cpBodyGetPosition(handles[i])
-                x[i], y[i] = p.x, p.y
+                set_velocity(handles[i], velocity)
+                vx, vy = velocity
+                x[i] += vx * dt  # Chipmunk's kinematic integration, p + v dt, mirrored
+                y[i] += vy * dt
                 heading[i] += turn[i] * dt
+            _chipmunk.cpSpaceStep(self._space_handle, dt)
         else:
             for i, velocity in zip(live, velocities, strict=True):
                 _set_velocity(bodies[i], velocity)

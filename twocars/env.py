@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
-from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
@@ -14,17 +12,24 @@ from twocars import rules
 from twocars.actions import check_action_keys, steering_value
 from twocars.arena import Arena
 from twocars.config import GameConfig, make_config
-from twocars.observation import PACK, as_vector, bounds, index, markdown_table, rate_bound, relative
+from twocars.observation import (
+    PACK,
+    as_vector,
+    bounds,
+    markdown_table,
+    rate_bound,
+    relative,
+    relative_pair,
+)
 from twocars.outcomes import PLAYING, TIME_OUT
 from twocars.realism import Camera, jittered_dt
 from twocars.referee import End, Referee
 from twocars.rewards import closing_speed, reinforcement_far, step_rewards
 from twocars.schema import car_info, state_space, state_vector
-from twocars.starts import Start, StartFilter, sample_start, validate_start
+from twocars.starts import Start, StartFilter, initial_state, sample_start, validate_start
 
 _F32 = np.float32
 _F32D = np.dtype(_F32)  # numpy's dtypes of built-in types are singletons
-_D, _T, _EPS_DOT = (int(k) for k in index("distance", "target_distance", "eps_dot"))
 FINISHED_AGENTS = ("remove", "keep")
 
 
@@ -206,18 +211,7 @@ class PursuitEvasionEnv(ParallelEnv):
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        if options is not None and not isinstance(options, Mapping):
-            raise ValueError(
-                f"reset options must be a dict such as {{'initial_state': 'paper_test'}}, "
-                f"got {options!r}"
-            )
-        options = dict(options or {})
-        initial = options.pop("initial_state", None)
-        if options:  # the ecosystem's checkers pass arbitrary options: warn, do not fail
-            warnings.warn(
-                f"ignoring unknown reset options {sorted(options)}; valid: ['initial_state']",
-                stacklevel=2,
-            )
+        initial = initial_state(options)
         if initial is None:
             start = sample_start(self.config, self._rng, self.start_filter)
         else:
@@ -278,12 +272,18 @@ class PursuitEvasionEnv(ParallelEnv):
         raw = before[:]  # observations relative to the same opponents as before the step
         x, y, heading, speed, turn = arena.x, arena.y, arena.heading, arena.v, arena.turn
         opponent, target, rate_max, r = self._geometry
-        for i in playing:  # _relative(i), inlined: the hot path
-            j = opponent[i]
-            raw[i] = relative(
-                x[i], y[i], heading[i], speed[i], turn[i], x[j], y[j], heading[j], speed[j],
-                target, rate_max, r,
+        if self._one_on_one and len(playing) == 2:  # the two cars see each other
+            raw[0], raw[1] = relative_pair(
+                x[0], y[0], heading[0], speed[0], turn[0], x[1], y[1], heading[1], speed[1],
+                turn[1], target, rate_max, r,
             )  # fmt: skip
+        else:
+            for i in playing:  # _relative(i), inlined: the hot path
+                j = opponent[i]
+                raw[i] = relative(
+                    x[i], y[i], heading[i], speed[i], turn[i], x[j], y[j], heading[j], speed[j],
+                    target, rate_max, r,
+                )  # fmt: skip
         self._raw = raw
         rewards = step_rewards(
             self.config, names, playing, before, raw, dt or self.config.dt, self._c, self._far

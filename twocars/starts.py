@@ -14,7 +14,9 @@ optimal play) is the ``accept`` filter: any ``Callable[[GameConfig, dict], bool]
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -326,3 +328,21 @@ def validate_poses(
         poses = poses.copy()
         poses[..., 2] = heading
     return rows, poses
+
+
+def initial_state(options: Any) -> Any:
+    """The ``initial_state`` of a ``reset(options=...)`` (None: drawn). Options must be a
+    dict; unknown keys are warned about, not refused (the ecosystem's checkers pass some)."""
+    if options is not None and not isinstance(options, Mapping):
+        raise ValueError(
+            f"reset options must be a dict such as {{'initial_state': 'paper_test'}}, "
+            f"got {options!r}"
+        )
+    options = dict(options or {})
+    initial = options.pop("initial_state", None)
+    if options:
+        warnings.warn(
+            f"ignoring unknown reset options {sorted(options)}; valid: ['initial_state']",
+            stacklevel=3,
+        )
+    return initial
