@@ -158,3 +158,57 @@ def test_each_agent_keeps_one_colour_and_marker():
     assert len({m for _, m in styles.values()}) == len(styles)  # and markers
     assert all(agent_style(a) == s for a, s in styles.items())  # the same every time
     assert agent_style("mymodule:MyAgent") == agent_style("mymodule:MyAgent")  # plug-ins too
+
+
+def test_the_readme_results_section_is_generated_from_a_suites_folder(swept, tmp_path):
+    from benchmarks import readme_results as rr
+
+    out, _ = swept
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# title\n\nbefore\n\n{rr.BEGIN}\ntyped in\n{rr.END}\n\nafter\n")
+    text = rr.main([str(out), "--readme", str(readme), "--figures", str(tmp_path / "docs")])
+    written = readme.read_text()
+    assert written.startswith("# title\n\nbefore\n\n") and written.endswith("\n\nafter\n")
+    assert "typed in" not in written and text in written
+    rows = {(r["scenario"], r["agent"]): r for r in summarise_runs(rr.load(out)[0])}
+    pn = rows[("classic_1v1", "pn")]["capture_rate"]["mean"]  # the first scenario: headline
+    assert f"| `pn` | {pn:.3f} |" in written
+    assert "--suite quick --agents pn,pure_pursuit,optimal" in written  # how to regenerate
+    assert (tmp_path / "docs" / "capture_rate.png").read_bytes() == (
+        out / "capture_rate.png"
+    ).read_bytes()
+    assert "](docs/capture_rate.png)" in written
+    rr.main([str(out), "--readme", str(readme), "--figures", str(tmp_path / "docs")])
+    assert readme.read_text() == written  # regenerating changes nothing
+    readme.write_text("no markers\n")
+    with pytest.raises(ValueError, match="no results section"):
+        rr.main([str(out), "--readme", str(readme)])
+    with pytest.raises(FileNotFoundError, match="run the suite first"):
+        rr.main([str(tmp_path / "nothing"), "--readme", str(readme)])
+
+
+def test_the_readme_headline_puts_exploitability_beside_the_capture_rate():
+    from benchmarks.readme_results import headline_table
+
+    def record(scenario: str, agent: str, seed: int, rate: float, exploit: float | None):
+        r = _record(agent, seed, rate, {})
+        r["spec"]["scenario"] = scenario
+        if exploit is not None:
+            r["metrics"]["exploitability"] = exploit
+        return r
+
+    records = [
+        record("paper_1v1", "pn", 0, 1.0, None),
+        record("best_response", "pn", 0, 1.0, 0.25),
+        record("paper_1v1", "facl", 0, 0.5, None),
+        record("paper_1v1", "facl", 1, 0.75, None),
+        record("best_response", "facl", 0, 0.5, 0.1),
+        record("best_response", "facl", 1, 0.75, 0.3),
+    ]
+    lines = headline_table(summarise_runs(records), "paper_1v1", "best_response").splitlines()
+    assert lines[0].startswith(
+        "| agent | paper: capture | paper: time / optimal | paper: exploitability"
+    )
+    facl, pn = lines[2], lines[3]
+    assert facl.startswith("| `facl` | 0.625 [0.500, 0.750] | - | 0.200 [0.100, 0.300] |")
+    assert pn.startswith("| `pn` | 1.000 | - | 0.250 |")
