@@ -22,6 +22,7 @@ from agents.base import Agent, AgentFileError, class_spec
 from agents.facl import FACL
 from agents.registry import make_agent
 from baselines.ppo import PPOAgent
+from twocars.observation import SIZE
 from twocars.policies import seek_target
 
 CFG = twocars.make_config()
@@ -232,7 +233,7 @@ def test_an_entry_point_named_by_a_header_loads(tmp_path, monkeypatch):
     monkeypatch.setattr(registry, "_REGISTRY", dict(registry._REGISTRY))
     monkeypatch.setattr(registry, "_entry_points", lambda: {"plugged": f"{module}:Plugged"})
     registry.agent_class("plugged")(CFG).save(tmp_path / "plugged.npz")
-    assert Agent.load(tmp_path / "plugged.npz").act(np.zeros(14)) == 0.5
+    assert Agent.load(tmp_path / "plugged.npz").act(np.zeros(SIZE)) == 0.5
 
 
 # ---- malformed headers and arrays (bullet 3) ---------------------------------------------
@@ -304,7 +305,7 @@ def test_a_ppo_header_without_its_weights_is_refused(tmp_path, ppo):
     for key, value, message in (
         ("num_timesteps", np.array(-1), "num_timesteps must be >= 0"),
         ("policy.action_net.weight", np.zeros((1, 3), np.float32), "must have shape"),
-        ("scale", np.zeros(14), "scale must be > 0"),
+        ("scale", np.zeros(SIZE), "scale must be > 0"),
         ("policy.log_std", np.array([np.inf], np.float32), "log_std must be finite"),
     ):
         bad = _write(tmp_path / "bad.npz", header, {**arrays, key: value})

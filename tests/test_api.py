@@ -108,7 +108,8 @@ def test_gymnasium_make_from_a_fresh_interpreter():
         "venv = gymnasium.make_vec('twocars:twocars/Evader-v0', num_envs=2)\n"
         "o, i = venv.reset(seed=1)\n"
         "o, r, te, tr, i = venv.step(venv.action_space.sample())\n"
-        "assert o.shape == (2, 14), o.shape\n"
+        "from twocars.observation import SIZE\n"
+        "assert o.shape == (2, SIZE), o.shape\n"
         "print('ok')\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)

@@ -13,6 +13,7 @@ from baselines.optimal import capturable
 from baselines.ppo import PPOAgent
 from baselines.qlearning import QLearning
 from benchmarks.evaluate import play_games, summarise
+from twocars.observation import SIZE
 from twocars.policies import seek_target
 
 CFG = twocars.make_config()
@@ -32,7 +33,7 @@ def capture_rate(config, policies, starts, evaders=("evader_0",)):
 
 def test_qlearning_discretisation_and_validation():
     q = QLearning(CFG, bins=5)
-    obs = np.zeros(14, np.float32)
+    obs = np.zeros(SIZE, np.float32)
     assert q.state(obs) == 2 * 5 + 2  # the middle cell of each input
     obs[0], obs[1] = -99.0, 99.0
     assert q.state(obs) == 0 * 5 + 4  # clipped into the end cells

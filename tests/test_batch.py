@@ -11,6 +11,7 @@ import pytest
 import twocars
 from benchmarks.evaluate import play_games, play_games_batched
 from twocars.batch import BatchGame
+from twocars.observation import SIZE
 from twocars.policies import pure_pursuit, seek_target
 from twocars.starts import sample_poses, sample_start
 from twocars.vector import PursuerVectorEnv
@@ -254,7 +255,7 @@ def test_vector_env_from_make_vec_with_next_step_autoreset():
     )
     assert isinstance(env, PursuerVectorEnv)
     obs, _ = env.reset(seed=0)
-    assert obs.shape == (8, 14) and env.single_observation_space.contains(obs[0])
+    assert obs.shape == (8, SIZE) and env.single_observation_space.contains(obs[0])
     ended = np.zeros(8, dtype=bool)
     for _ in range(200):
         obs, reward, term, trunc, info = env.step(np.full((8, 1), -0.3, np.float32))
@@ -312,14 +313,14 @@ def test_sb3_vecenv_adapter_trains_ppo():
 
     env = BatchedVecEnv(16, seed=0)
     obs = env.reset()
-    assert obs.shape == (16, 14)
+    assert obs.shape == (16, SIZE)
     ended = 0
     for _ in range(120):
         obs, rewards, dones, infos = env.step(np.full((16, 1), 0.1, np.float32))
         for done, info in zip(dones, infos, strict=True):
             if done:
                 ended += 1
-                assert info["terminal_observation"].shape == (14,) and info["outcome"]
+                assert info["terminal_observation"].shape == (SIZE,) and info["outcome"]
     assert ended > 0
     model = PPO("MlpPolicy", env, n_steps=32, batch_size=128, seed=0, device="cpu")
     model.learn(total_timesteps=1024)
@@ -330,7 +331,7 @@ def test_array_versions_of_the_scripted_laws_match():
     from twocars.policies import flee, pure_pursuit, seek_target
 
     rng = np.random.default_rng(0)
-    obs = np.zeros((3000, 14), np.float32)
+    obs = np.zeros((3000, SIZE), np.float32)
     obs[:, 10], obs[:, 11] = rng.uniform(11, 223, 3000), rng.uniform(25, 202, 3000)
     obs[:, 12], obs[:, 0] = rng.uniform(-3.14, 3.14, 3000), rng.uniform(-3.1, 3.1, 3000)
     obs[::10, 12] = rng.choice([0.0, np.pi / 2, -np.pi / 2, np.pi], 300)  # axis-aligned headings

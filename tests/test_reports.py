@@ -153,9 +153,12 @@ def test_figures_read_at_page_width(swept):
 
 
 def test_each_agent_keeps_one_colour_and_marker():
+    from benchmarks.figures import PALETTE
+
     styles = {a: agent_style(a) for a in available()}
-    assert len({c for c, _ in styles.values()}) == len(styles)  # distinct colours
-    assert len({m for _, m in styles.values()}) == len(styles)  # and markers
+    assert len(set(styles.values())) == len(styles)  # distinct colour and marker pairs
+    if len(styles) <= len(PALETTE):  # and distinct colours while there are enough
+        assert len({c for c, _ in styles.values()}) == len(styles)
     assert all(agent_style(a) == s for a, s in styles.items())  # the same every time
     assert agent_style("mymodule:MyAgent") == agent_style("mymodule:MyAgent")  # plug-ins too
 

@@ -12,7 +12,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import twocars
-from twocars.observation import Normalizer, bounds
+from twocars.observation import SIZE, Normalizer, bounds
 from twocars.outcomes import PLAYING, TIME_OUT
 from twocars.policies import pure_pursuit
 from twocars.single_agent import EvaderEnv, PursuerEnv
@@ -82,7 +82,7 @@ def test_both_views_have_a_vector_entry_point(env_id, cls):
     assert type(env) is cls and env.learner == cls().learner
     assert env.learner == ("pursuer_0" if "Pursuer" in env_id else "evader_0")
     obs, _ = env.reset(seed=0)
-    assert obs.shape == (6, 14) and env.single_observation_space.contains(obs[0])
+    assert obs.shape == (6, SIZE) and env.single_observation_space.contains(obs[0])
     ended = np.zeros(6, dtype=bool)
     for _ in range(300):
         obs, reward, term, trunc, info = env.step(np.full((6, 1), 0.4, np.float32))
@@ -217,7 +217,7 @@ def test_normalize_maps_the_observation_bounds_to_the_unit_box(env_id):
     np.testing.assert_allclose(normalize(low), -1.0, atol=1e-6)
     np.testing.assert_allclose(normalize(high), 1.0, atol=1e-6)
     raw, scaled = gymnasium.make(env_id), gymnasium.make(env_id, normalize=True)
-    assert scaled.observation_space == gymnasium.spaces.Box(-1.0, 1.0, (14,), np.float32)
+    assert scaled.observation_space == gymnasium.spaces.Box(-1.0, 1.0, (SIZE,), np.float32)
     o_raw, _ = raw.reset(seed=4)
     o_scaled, _ = scaled.reset(seed=4)
     for _ in range(500):
