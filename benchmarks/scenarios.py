@@ -133,7 +133,7 @@ class Scenario:
     """The benchmark's headline game: the default suite runs both tracks on it (the
     converged one only here; ``--suite full`` runs it on every scenario)."""
     exploited: bool = False
-    """Also train evaders against the benchmarked pursuer, frozen, once it is evaluated
+    """Also train (or plan) evaders against the benchmarked pursuer, frozen, once it is evaluated
     (``benchmarks.exploit``): its capture rate against the best one found, and its
     exploitability (the drop from the capture rate against the scenario's evader). 1v1."""
 
@@ -288,8 +288,9 @@ BUILTIN = (
     ),
     Scenario(
         "best_response",
-        "the paper's game, then the pursuer frozen and evaders trained to beat it (PPO and the "
-        "fuzzy actor-critic, the better kept): its exploitability",
+        "the paper's game, then the pursuer frozen and evaders trained or planned to beat it "
+        "(PPO, the fuzzy actor-critic, and a planner told the start that searches a steering "
+        "plan per start against the known pursuer; the best kept): its exploitability",
         start_filter=CAPTURABLE,
         reference=OPTIMAL,
         reference_agent="optimal",
