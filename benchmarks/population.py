@@ -14,6 +14,7 @@ from agents.registry import make_agent
 from agents.training import draw_starts
 from baselines.ppo import PPOAgent
 from benchmarks.exploit import capturable_filter, rates, train_evader
+from benchmarks.search_evader import SearchBudget, SearchEvader
 from twocars.config import make_config
 from twocars.io import write_json_atomic
 from twocars.policies import Policy, default_evader
@@ -30,6 +31,7 @@ def population(
     first_steps: int = PPOAgent.converged.env_steps if PPOAgent.converged else 1_000_000,
     ppo_steps: int = 1_000_000,
     n_eval: int = 300,
+    search: SearchBudget | None = None,
 ) -> dict[str, Any]:
     """A pursuer trained against a growing population of best responses (PSRO-style): round
     0 trains a PPO pursuer (the converged track's settings, ``first_steps``) against the
@@ -37,7 +39,9 @@ def population(
     (PPO, ``PPO_EVADER``) to the current pursuer, adds it to the pool and trains the pursuer
     ``pursuer_steps`` more env-steps against the pool (each member in turn, an equal share).
     Reports, round by round, the pursuer's capture rate on held-out capturable starts against
-    the scripted evader and against the round's best response; writes ``population.json``."""
+    the scripted evader and against the round's best response: the stronger of the PPO one
+    and the planning one (``benchmarks.search_evader``, searched on those starts; it joins
+    no pool: its plans are per start); writes ``population.json``."""
     config = make_config()
     accept = capturable_filter()
     held_out = draw_starts(config, n_eval, 7_000_000, accept)
@@ -50,14 +54,19 @@ def population(
     for k in range(rounds + 1):
         t0 = time.perf_counter()
         evader, _ = train_evader("ppo", config, pursuer, seed + 100 * k, ppo_steps, 1)
+        planner = SearchEvader(config, pursuer, scripted, search, seed=seed + 100 * k)
+        planner.plan(held_out)  # the planning best response, on the starts it is judged on
         against = rates(config, pursuer, scripted, held_out)["capture_rate"]
-        found = rates(config, pursuer, evader, held_out)["capture_rate"]
+        by = {kind: rates(config, pursuer, e, held_out)["capture_rate"]
+              for kind, e in (("ppo", evader), ("search", planner))}  # fmt: skip
+        found = min(by.values())
         rows.append(
             {"round": k, "pool": len(pool), "scripted": against, "best_response": found,
-             "exploitability": against - found, "best_response_s": time.perf_counter() - t0}
+             "best_response_by": by, "exploitability": against - found,
+             "best_response_s": time.perf_counter() - t0}
         )  # fmt: skip
         print(f"round {k}: capture {against:.3f} against the scripted evader, {found:.3f} "
-              f"against its best response")  # fmt: skip
+              f"against its best response (ppo {by['ppo']:.3f}, search {by['search']:.3f})")  # fmt: skip
         if k == rounds:
             break
         pool.append(evader)
