@@ -10,6 +10,7 @@ import pytest
 
 import twocars
 from benchmarks.evaluate import play_games, play_games_batched
+from twocars import batch_numpy, fused
 from twocars.batch import BatchGame
 from twocars.observation import SIZE
 from twocars.policies import pure_pursuit, seek_target
@@ -166,7 +167,19 @@ def test_target_test_agrees_with_pymunks_circle_contact_at_the_boundary():
     game._py = game._ty + gap * np.sin(angle)
     playing = np.ones(game.x.shape, dtype=bool)
     playing[::7, 2] = False  # out of the game: never on the target
-    ours = set(game._on_target(playing).tolist())
+    ours = set(batch_numpy.evaders_on_target(game, playing).tolist())
+    if fused.AVAILABLE:  # the compiled test, on the same numbers
+        from twocars.fused.step import _score
+
+        body = np.stack([game._px, game._py, np.zeros(game.x.shape)])
+        out = np.zeros((2, game.x.size), dtype=np.intp)
+        k = fused.constants(cfg, 1.0, -1.0, 1.0)
+        zero = np.zeros(game.x.shape)
+        _, n_on = _score(
+            zero, zero, zero, zero, True, playing, game.n_p, k, zero, zero, body,
+            game._car_offset, np.zeros(game.x.shape), *out,
+        )  # fmt: skip
+        assert set(out[1, :n_on].tolist()) == ours
     space = pymunk.Space()  # pymunk's own verdict, as the single env's target contact
     body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
     car = pymunk.Circle(body, cfg.car_radius)

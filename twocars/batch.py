@@ -32,21 +32,22 @@ chosen arenas (the vector env resets finished ones at the next step: Gymnasium's
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import pymunk.batch as pb
 
-from twocars import rules
+from twocars import batch_numpy, fused, rules
+from twocars.batch_fused import Kernels
 from twocars.config import GameConfig, is_integer
 from twocars.grid import MEMORY_LIMIT, CarSpace, bytes_needed
-from twocars.observation import ARRAY, index, rate_bound, relative
+from twocars.observation import SIZE, index, rate_bound
 from twocars.outcomes import CAPTURED, TIME_OUT
-from twocars.rewards import closing_speed, evader_progress, reinforcement, reinforcement_far
-from twocars.series import half_turn, series
+from twocars.rewards import closing_speed, reinforcement_far
+from twocars.series import series
 from twocars.starts import Start, reset_request, validate_poses
 
-_D, _TD, _EPS_DOT, _LOS_RATE = index("distance", "target_distance", "eps_dot", "los_rate")
+_D, _TD, _EPS_DOT, _LOS_RATE = (
+    int(k) for k in index("distance", "target_distance", "eps_dot", "los_rate")
+)
 
 
 class BatchGame:
@@ -63,13 +64,16 @@ class BatchGame:
         pymunk_angles: bool = False,
         hash_count: float = 2.5,
         place: tuple[int, int] | None = None,
+        compiled: bool | None = None,
     ) -> None:
         """``n`` arenas of ``config``. ``pymunk_angles``: give pymunk the headings too (off:
         a disc's contacts do not depend on its angle, which costs Chipmunk a sin and a cos
         per body per step, 12% of the step at 4096 arenas, measured; the game is the same,
         tested). ``hash_count``: pymunk's spatial hash size per arena. ``place``: (first,
-        total) for a shard of a larger grid (``twocars.workers``). With many arenas, call
-        ``twocars.malloc.keep_freed_memory()`` once (process-wide)."""
+        total) for a shard of a larger grid (``twocars.workers``). ``compiled``: the step's
+        arithmetic by ``twocars.fused``'s numba kernels (default: where numba is installed)
+        or by numpy (False). With many arenas, call ``twocars.malloc.keep_freed_memory()``
+        once (process-wide)."""
         if config.realistic:
             raise ValueError("batched arenas play the ideal game: turn the realism options off")
         if not is_integer(n) or n < 1:
@@ -96,9 +100,10 @@ class BatchGame:
         self.heading = np.zeros((n, c))
         # pymunk's bodies, mirrored: x, y in the space's frame (and the angle with
         # pymunk_angles), its numbers exactly
-        self._px = np.repeat(self.offset[:, :1] + (x0 + 1.0), c, axis=1)
-        self._py = np.repeat(self.offset[:, 1:] + (y0 + 1.0), c, axis=1)
-        self._angle = np.zeros((n, c))
+        self._body = np.zeros((3, n, c))
+        self._px, self._py, self._angle = self._body  # views: the kernels take them as one
+        self._px[:] = self.offset[:, :1] + (x0 + 1.0)
+        self._py[:] = self.offset[:, 1:] + (y0 + 1.0)
         self._restarted = np.zeros(n, dtype=bool)  # since the last step: pymunk's bodies to move
         self._started = np.zeros(n, dtype=bool)  # reset at least once
         self._ready = False  # every arena has been reset
@@ -120,19 +125,26 @@ class BatchGame:
         self._bounds = (x0, y0, x1, y1)
         self._before: tuple[np.ndarray, np.ndarray | None] | None = None
         self._series = series(0.5 * config.dt * self.max_turn.max())
+        if compiled and not fused.AVAILABLE:
+            raise ValueError("compiled=True needs numba: pip install 'twocars[fast]'")
+        # the kernels take the Taylor series only (half turns above SERIES: numpy's np.cos)
+        self.compiled = (fused.ENABLED if compiled is None else compiled) and bool(self._series)
+        """The step's arithmetic: ``twocars.batch_fused`` (numba) or ``twocars.batch_numpy``."""
         # per-car constants as whole (n, cars) arrays: numpy broadcasts a (cars,) row slowly
         self._speed, self._max_turn = np.tile(self.speed, (n, 1)), np.tile(self.max_turn, (n, 1))
         self._pursuer = np.tile(np.arange(c) < n_p, (n, 1))
         # every opponent is of the other side: its speed is the other side's
         other = [config.evader_speed] * n_p + [config.pursuer_speed] * (c - n_p)
         self._opp_speed = np.tile(np.array(other), (n, 1))
-        self._oxc = np.repeat(self.offset[:, :1], c, axis=1)  # each car's arena offset
-        self._oyc = np.repeat(self.offset[:, 1:], c, axis=1)
+        self._car_offset = np.zeros((2, n, c))  # each car's arena's offset
+        self._oxc, self._oyc = self._car_offset
+        self._oxc[:], self._oyc[:] = self.offset[:, :1], self.offset[:, 1:]
         if config.target is not None:  # the targets in the space's frame, as Chipmunk's
             self._tx = self._oxc + config.target[0]
             self._ty = self._oyc + config.target[1]
             reach = config.car_radius + config.target_radius
             self._reach2 = reach * reach
+        self._fused = Kernels(self) if self.compiled else None
 
     # ---- state in and out ---------------------------------------------------------------
     def poses(self) -> np.ndarray:
@@ -159,6 +171,8 @@ class BatchGame:
     def reset_poses(self, pose: np.ndarray, which: np.ndarray) -> None:
         """Restart arenas ``which`` (indices) with the cars at ``pose`` (k, cars, 3): x, y,
         heading in the arena frame."""
+        if self._fused is not None and self._fused.restart(pose, which):
+            return
         which, pose = validate_poses(self.config, pose, which, self.n)
         if len(which) == 0:
             return
@@ -180,31 +194,13 @@ class BatchGame:
             self._assign()  # the other arenas keep their opponents
         if self._before is not None:  # the restarted arenas' distances only
             d0, t0 = self._before
-            d0[which] = self._pair_distance(x, y, which)
+            d0[which] = batch_numpy.pair_distance(self, x, y, which)
             if t0 is not None:
-                t0[which] = self._target_distance(x, y)
-
-    def _jump(self) -> None:
-        """Move the bodies of the arenas restarted since the last step to their starts with
-        this step's velocities (in pymunk's records): (start - body) / dt more, so that the
-        step lands on start + move within ulps (no call into pymunk per body)."""
-        rows = np.flatnonzero(self._restarted)
-        self._restarted[rows] = False
-        body = [self._px[rows], self._py[rows]] + ([self._angle[rows]] if self._angles else [])
-        start = self._start[rows, :, : len(body)]
-        self._car_records[rows] += (start - np.stack(body, axis=-1)) * (1.0 / self.config.dt)
+                t0[which] = batch_numpy.target_distance(self, x, y)
 
     def _assign(self) -> None:
         """Each car's opponent (``twocars.rules.assign``)."""
         rules.assign(self.x, self.y, self.alive, self.n_p, self.opponent)
-
-    def _opponents(self, values: np.ndarray, rows: Any = slice(None)) -> np.ndarray:
-        """Each car's opponent's entry of ``values`` (arenas ``rows``, cars), contiguous."""
-        if self.n_cars == 2:  # the other column: two column copies (1.7x cheaper than a take)
-            other = np.empty_like(values)
-            other[:, 0], other[:, 1] = values[:, 1], values[:, 0]
-            return other
-        return np.take_along_axis(values, self.opponent[rows], 1)
 
     def over(self) -> np.ndarray:
         """The arenas whose game is over (no car playing), (n,) bool."""
@@ -213,7 +209,12 @@ class BatchGame:
     def observe(self, which: np.ndarray | None = None) -> np.ndarray:
         """Every car's observation, shape (n, cars, SIZE), float32 (``twocars.observation``);
         with ``which`` (arena indices) only those arenas', (len(which), cars, SIZE)."""
-        return _pack(self._kernel(slice(None) if which is None else np.asarray(which)))
+        if self._fused is not None:
+            rows = self._fused.rows if which is None else np.asarray(which, dtype=np.intp)
+            shape = self.x.shape  # the distances are not kept
+            return self._fused.observe(rows, np.empty(shape), np.empty(shape))[0]
+        values = batch_numpy.kernel(self, slice(None) if which is None else np.asarray(which))
+        return batch_numpy.pack(values)
 
     # ---- pymunk's part alone (benchmarks.perf: the ceiling the physics sets) -------------
     def stop_cars(self) -> None:
@@ -236,76 +237,54 @@ class BatchGame:
                 f"step() before reset(): arenas {never[:5].tolist()}{'...' * (len(never) > 5)} "
                 "have no game yet; call reset() first"
             )
-        steering = np.asarray(steering, dtype=np.float64)
+        steering = np.ascontiguousarray(steering, dtype=np.float64)
         if steering.shape != self.x.shape:
             raise ValueError(f"steering must have shape {self.x.shape}, got {steering.shape}")
-        if not np.isfinite(steering).all():
-            bad = np.argwhere(~np.isfinite(steering))[0]
-            raise ValueError(f"steering of arena {bad[0]}, {cfg.agents[bad[1]]} is not finite")
+        if not self.compiled and not np.isfinite(steering).all():  # compiled: in the kernel
+            self._not_finite(int(np.flatnonzero(~np.isfinite(steering))[0]))
         playing = self.alive.copy()
         if self._before is None:  # distances to the opponents before the step
             self._before = (
-                self._pair_distance(self.x, self.y),
-                self._target_distance(self.x, self.y),
+                batch_numpy.pair_distance(self, self.x, self.y),
+                batch_numpy.target_distance(self, self.x, self.y),
             )
-        d0, t0 = self._before
-        dt = cfg.dt
-        w = self._max_turn * np.clip(steering, -1.0, 1.0)  # Eqs 19-20
-        w *= playing  # cars out of the game stand still
-        half = (0.5 * dt) * w
-        cos_h, sin_h, sinc = half_turn(half, self._series)
-        v = self._speed * sinc  # along the chord of the arc: exact for a constant steering
-        v *= playing
-        # the chord's heading (mid-arc) and the new heading, by angle addition (no np.cos)
-        cos, sin = self._cos, self._sin
-        cos_c = cos * cos_h - sin * sin_h
-        sin_c = sin * cos_h + cos * sin_h
-        rec = self._car_records  # the velocities go straight into pymunk's records
-        vx = np.multiply(v, cos_c, out=rec[..., 0])
-        vy = np.multiply(v, sin_c, out=rec[..., 1])
-        if self._angles:
-            rec[..., 2] = w
-        if self._restarted.any():
-            self._jump()
-        self.grid.step(dt)  # the physics: one space.step for every arena
-        # pymunk's kinematic integration, mirrored: p + v dt (angle + w dt)
-        self._px += vx * dt
-        self._py += vy * dt
-        self.x = self._px - self._oxc
-        self.y = self._py - self._oyc
-        if self._angles:
-            self._angle += rec[..., 2] * dt
-            self.heading = self._angle.copy()
-        else:  # the same operation, on numpy's own headings
-            self.heading += w * dt
-        self._cos = cos_c * cos_h - sin_c * sin_h
-        self._sin = sin_c * cos_h + cos_c * sin_h
-        self.turn = w
-        self.steps += rules.any_car(playing)
-        values = self._kernel()  # after the move, before the contacts (only turn may change)
-        # step rewards: Eqs 43-45 for pursuers, progress for evaders (the same opponents)
-        # (computed for every car, kept for each side: whole arrays are cheaper than columns)
-        d1, t1 = values[_D], None if cfg.target is None else values[_TD]
-        change = d1 - d0
-        pursuer = reinforcement(d1, change / dt, self._c, cfg.capture_radius, self._far, xp=np)
-        evader = evader_progress(change, None if t1 is None else t1 - t0, cfg)
-        rewards = np.where(playing, np.where(self._pursuer, pursuer, evader), 0.0)
-        if cfg.step_reward_weight != 1.0:  # the terminal terms come after, unweighted
-            rewards *= cfg.step_reward_weight
+        if self._fused is not None:
+            obs, d1, t1, rewards, outside, on_target = self._fused.advance(steering, playing)
+        else:
+            values, rewards, outside, on_target = batch_numpy.advance(self, steering, playing)
+            d1, t1 = values[_D], None if cfg.target is None else values[_TD]
+            self.steps += rules.any_car(playing)  # (compiled: counted by fused.move)
         outcome = np.zeros(self.x.shape, dtype=np.int64)
-        out = self._resolve(playing, outcome, rewards)
+        out = self._resolve(playing, outcome, rewards, outside, on_target)
         self._end(out, outcome, rewards, max_cycles)
-        terminated = playing & (outcome > 0) & (outcome != TIME_OUT)
-        truncated = playing & (outcome == TIME_OUT)
+        if self.compiled:
+            terminated, truncated = fused.ends(playing, outcome, TIME_OUT)
+        else:
+            terminated = playing & (outcome > 0) & (outcome != TIME_OUT)
+            truncated = playing & (outcome == TIME_OUT)
         if self.n_cars > 2:  # new opponents: observe them (the cars out no longer turn)
             self._assign()
-            values = self._kernel()
+            if self._fused is not None:
+                obs, d1, t1 = self._fused.observe(self._fused.rows, d1, np.empty(d1.shape))
+            else:
+                values = batch_numpy.kernel(self)
+                d1, t1 = values[_D], None if cfg.target is None else values[_TD]
         elif len(out):  # a car put out of the game this step stops turning
-            eps_dot, los_rate = values[_EPS_DOT].reshape(-1), values[_LOS_RATE].reshape(-1)
-            eps_dot[out] = np.clip(-los_rate[out], -self._rate_max, self._rate_max)
+            if self.compiled:  # eps_dot = clip(-los_rate): los_rate is within the clip
+                flat = obs.reshape(-1, SIZE)
+                flat[out, _EPS_DOT] = -flat[out, _LOS_RATE]
+            else:
+                eps_dot, los_rate = values[_EPS_DOT].reshape(-1), values[_LOS_RATE].reshape(-1)
+                eps_dot[out] = np.clip(-los_rate[out], -self._rate_max, self._rate_max)
         # the next step's distances before it: to the opponents just observed
-        self._before = (values[_D], None if cfg.target is None else values[_TD])
-        return _pack(values), rewards, terminated, truncated, outcome
+        self._before = (d1, t1)
+        if self._fused is None:
+            obs = batch_numpy.pack(values)
+        return obs, rewards, terminated, truncated, outcome
+
+    def _not_finite(self, flat: int) -> None:
+        a, i = divmod(flat, self.n_cars)
+        raise ValueError(f"steering of arena {a}, {self.config.agents[i]} is not finite")
 
     def _end(
         self, out: np.ndarray, outcome: np.ndarray, rewards: np.ndarray, max_cycles: int | None
@@ -320,49 +299,17 @@ class BatchGame:
         limit = self.config.max_cycles if max_cycles is None else max_cycles
         rules.time_out(self.config, self.steps, limit, self.alive, outcome, rewards)
 
-    def _kernel(self, rows: Any = slice(None)) -> list[np.ndarray]:
-        """The observation kernel's entries (float64, (arenas, cars) each) of ``rows``. The
-        headings go in unwrapped (the kernel wraps every angle it returns)."""
-        x, y, heading = self.x[rows], self.y[rows], self.heading[rows]
-        cos, sin = self._cos[rows], self._sin[rows]
-
-        def opp(values: np.ndarray) -> np.ndarray:
-            return self._opponents(values, rows)
-
-        return list(relative(
-            x, y, heading, self._speed[rows], self.turn[rows], opp(x), opp(y), opp(heading),
-            self._opp_speed[rows], self.config.target, self._rate_max, self.config.car_radius,
-            xp=ARRAY, trig=(cos, sin, opp(cos), opp(sin)), opponents=opp,
-        ))  # fmt: skip
-
-    def _pair_distance(self, x: np.ndarray, y: np.ndarray, rows: Any = slice(None)) -> np.ndarray:
-        """Each car's distance to its current opponent, (arenas, cars), for the cars of arenas
-        ``rows`` at ``x``, ``y``: the kernel's own norm, so that it matches its distances."""
-        return ARRAY.hypot(self._opponents(x, rows) - x, self._opponents(y, rows) - y)
-
-    def _target_distance(self, x: np.ndarray, y: np.ndarray) -> np.ndarray | None:
-        """Each car's distance to the target (None without one)."""
-        if self.config.target is None:
-            return None
-        tx, ty = self.config.target
-        return ARRAY.hypot(tx - x, ty - y)  # the kernel's own norm
-
-    def _on_target(self, playing: np.ndarray) -> np.ndarray:
-        """Flat indices of the playing evaders on their target after this step: Chipmunk's
-        circle-circle test (squared distance of the centres below the squared sum of the
-        radii) on pymunk's positions."""
-        dx = self._px - self._tx
-        dy = self._py - self._ty
-        return np.flatnonzero((dx * dx + dy * dy < self._reach2) & playing & ~self._pursuer)
-
-    def _resolve(self, playing: np.ndarray, outcome: np.ndarray, rewards: np.ndarray) -> np.ndarray:
-        """This step's contacts (pymunk's car pairs, the targets and walls as arrays) through
-        the rules (``twocars.rules.settle``). Returns the flat indices of the cars put out of
-        the game, which stop."""
-        on_target = rules.NO_CARS if self.config.target is None else self._on_target(playing)
-        x0, y0, x1, y1 = self._bounds
-        x, y = self.x, self.y
-        outside = np.flatnonzero((x < x0) | (x > x1) | (y < y0) | (y > y1))
+    def _resolve(
+        self,
+        playing: np.ndarray,
+        outcome: np.ndarray,
+        rewards: np.ndarray,
+        outside: np.ndarray,
+        on_target: np.ndarray,
+    ) -> np.ndarray:
+        """This step's contacts (pymunk's car pairs, and the cars ``outside`` and the evaders
+        ``on_target``, flat indices) through the rules (``twocars.rules.settle``). Returns
+        the flat indices of the cars put out of the game, which stop."""
         cars = rules.settle(
             self.config, playing, self.grid.contacts(), on_target, outside, rewards, outcome,
             self._captures, self._reached,
@@ -376,8 +323,3 @@ class BatchGame:
         self.alive.reshape(-1)[cars] = False  # out of the game, like Arena.remove
         self.turn.reshape(-1)[cars] = 0.0
         return cars
-
-
-def _pack(values: list[np.ndarray]) -> np.ndarray:
-    """The kernel's entries as observations (arenas, cars, SIZE), float32."""
-    return np.stack(values, axis=-1, dtype=np.float32, casting="same_kind")

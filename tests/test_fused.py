@@ -1,0 +1,135 @@
+"""The compiled batched step (``twocars.fused``, numba) against the numpy one: the same games,
+bit for bit; its checks refuse what the numpy path refuses."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import twocars
+from twocars import fused
+from twocars.batch import BatchGame
+from twocars.starts import sample_poses
+
+pytestmark = pytest.mark.skipif(not fused.AVAILABLE, reason="numba is not installed")
+
+GAMES = [
+    {},
+    {"n_pursuers": 2},
+    {"n_pursuers": 3, "n_evaders": 2},
+    {"target": None},
+    {"step_reward_weight": 0.5, "reward_far": 300.0},
+    {"n_pursuers": 2, "n_evaders": 2, "target": None},
+]
+
+
+def _play(cfg, compiled: bool, angles: bool, steps: int = 500, n: int = 48) -> list:
+    """A record of everything a game hands out or keeps, over ``steps`` random steps with
+    the finished arenas restarted (some with headings that need wrapping) and some arenas
+    observed on their own."""
+    rng = np.random.default_rng(7)
+    game = BatchGame(cfg, n, compiled=compiled, pymunk_angles=angles)
+    assert game.compiled == compiled
+    game.reset(rng=np.random.default_rng(3))
+    record: list = [game.observe()]
+    for k in range(steps):
+        steering = rng.uniform(-1.3, 1.3, game.x.shape)
+        record.extend(game.step(steering))
+        record.extend([game.x.copy(), game.y.copy(), game.heading.copy(), game.turn.copy()])
+        record.extend([game.alive.copy(), game.steps.copy(), game.capture_point.copy()])
+        done = np.flatnonzero(game.over())
+        if len(done):
+            pose = sample_poses(cfg, rng, len(done))
+            if k % 3 == 0:
+                pose[..., 2] += 2 * np.pi  # to be wrapped: the numpy path's restart
+            game.reset_poses(pose, done)
+            record.append(game.observe(done))
+        if k % 50 == 0:
+            record.append(game.observe(np.array([n - 1, 0, 5])))
+    record.append(game.poses())
+    return record
+
+
+@pytest.mark.parametrize("angles", [False, True])
+@pytest.mark.parametrize("kwargs", GAMES)
+def test_compiled_step_plays_the_numpy_games_bit_for_bit(kwargs, angles):
+    cfg = twocars.make_config(**kwargs)
+    numpy_record, compiled_record = (_play(cfg, c, angles) for c in (False, True))
+    assert len(numpy_record) == len(compiled_record)
+    for k, (a, b) in enumerate(zip(numpy_record, compiled_record, strict=True)):
+        assert a.dtype == b.dtype and a.shape == b.shape, k
+        assert np.array_equal(a, b, equal_nan=True), k
+
+
+def test_compiled_step_refuses_non_finite_steering_and_keeps_the_state():
+    game = BatchGame(twocars.make_config(), 4, compiled=True)
+    game.reset(rng=np.random.default_rng(0))
+    game.step(np.zeros((4, 2)))
+    state = [a.copy() for a in (game.x, game.heading, game.turn, game.steps, game._cos)]
+    steering = np.full((4, 2), 0.5)
+    steering[2, 0] = np.nan
+    with pytest.raises(ValueError, match="arena 2, pursuer_0 is not finite"):
+        game.step(steering)
+    after = (game.x, game.heading, game.turn, game.steps, game._cos)
+    assert all(np.array_equal(a, b) for a, b in zip(state, after, strict=True))
+    twin = BatchGame(twocars.make_config(), 4, compiled=False)
+    twin.reset(rng=np.random.default_rng(0))
+    twin.step(np.zeros((4, 2)))
+    steering[2, 0] = 0.5
+    assert np.array_equal(game.step(steering)[0], twin.step(steering)[0])
+
+
+def test_compiled_restarts_refuse_what_the_checks_refuse():
+    cfg = twocars.make_config()
+    game = BatchGame(cfg, 3, compiled=True)
+    game.reset(rng=np.random.default_rng(0))
+    game.step(np.zeros((3, 2)))  # the restart kernel's path: after a step
+    before = game.observe()
+    pose = sample_poses(cfg, np.random.default_rng(1), 2)
+    with pytest.raises(ValueError, match="distinct"):
+        game.reset_poses(pose, [1, 1])
+    with pytest.raises(ValueError, match=r"in \[0, 3\)"):
+        game.reset_poses(pose, [0, 3])
+    with pytest.raises(ValueError, match=r"in \[0, 3\)"):
+        game.reset_poses(pose, [-1, 0])
+    for entry, value, match in [
+        (0, 500.0, "outside"),
+        (2, np.nan, "finite"),
+        (1, np.inf, "finite"),
+    ]:
+        bad = pose.copy()
+        bad[1, 1, entry] = value
+        with pytest.raises(ValueError, match=match):
+            game.reset_poses(bad, [0, 2])
+    assert np.array_equal(game.observe(), before)
+    assert not game._fused.seen.any()  # the scratch mask is left clean
+    game.reset_poses(pose, [2, 0])  # and a good restart goes through
+    assert np.array_equal(game.x[[2, 0]], pose[..., 0])
+
+
+def test_half_turns_beyond_the_series_take_numpys_step():
+    cfg = twocars.make_config(pursuer_turn_rate=30.0)  # a half turn of 1.5 rad per step
+    assert not BatchGame(cfg, 2).compiled
+
+
+def test_the_numba_switch_and_its_absence():
+    code = "from twocars.batch import BatchGame; import twocars; print(BatchGame(twocars.make_config(), 2).compiled)"
+    env = {**os.environ, "TWOCARS_NUMBA": "0"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.stdout.strip() == "False", out.stderr
+
+
+def test_compiled_needs_numba(monkeypatch):
+    monkeypatch.setattr(fused, "AVAILABLE", False)
+    with pytest.raises(ValueError, match=r"numba: pip install 'twocars\[fast\]'"):
+        BatchGame(twocars.make_config(), 2, compiled=True)
+
+
+def test_series_longer_than_the_kernels_take_are_refused():
+    with pytest.raises(ValueError, match="up to 6"):
+        fused.coefficients([1.0] * 7)
+    assert fused.coefficients([1.0, 0.5]).tolist() == [1.0, 0.5, 0.0, 0.0, 0.0, 0.0]

@@ -1,0 +1,99 @@
+"""The kernels' shared pieces: numba's decorators and the numbers as numpy computes them
+(the Taylor series of the half turns, angle wrapping, clipping) and the game's constants."""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+import numpy as np
+
+numba: Any
+try:  # numba is optional: numpy is the fallback
+    import numba
+except ImportError:  # pragma: no cover - exercised by the CI job without numba
+    numba = None
+
+AVAILABLE = numba is not None
+"""numba is installed."""
+ENABLED = AVAILABLE and os.environ.get("TWOCARS_NUMBA", "1") != "0"
+"""``BatchGame`` uses these kernels by default (numba installed, ``TWOCARS_NUMBA`` not 0)."""
+
+TAU = 2.0 * math.pi
+_INV_TAU = 1.0 / TAU
+
+
+def jit(function: Any) -> Any:
+    if numba is None:
+        return function  # plain Python (very slow): BatchGame does not use it without numba
+    return numba.njit(nogil=True, cache=True, error_model="numpy")(function)
+
+
+def inline(function: Any) -> Any:
+    """A kernel's part, inlined where it is called (numba's own inlining: a call per arena
+    with a dozen arrays costs more than the arena's arithmetic, measured)."""
+    if numba is None:
+        return function
+    return numba.njit(nogil=True, cache=True, error_model="numpy", inline="always")(function)
+
+
+TERMS = 6
+"""The series' length here: ``twocars.series`` keeps at most 6 terms for half turns up to
+``SERIES``; shorter ones are padded with zeros at the top, which gives the same numbers
+(the leading products are exact zeros)."""
+
+CONSTANTS = (
+    "tx", "ty", "rate_max", "min_distance", "dt", "closing", "near", "far", "away_scale",
+    "target_scale", "weight", "x0", "y0", "x1", "y1", "reach2",
+)  # fmt: skip
+"""The game's numbers the kernels take, in this order (``constants``)."""
+
+
+def coefficients(terms: list[float]) -> np.ndarray:
+    """A series' coefficients (``twocars.series.series``) padded to ``TERMS``."""
+    if len(terms) > TERMS:
+        raise ValueError(f"a series of {len(terms)} terms; the kernels take up to {TERMS}")
+    return np.array(terms + [0.0] * (TERMS - len(terms)))
+
+
+def constants(config: Any, rate_max: float, closing: float, far: float) -> np.ndarray:
+    """``CONSTANTS`` of a game: the target (0, 0 without one), the observation's clip and
+    minimum distance, the rewards' scales (``twocars.rewards``), the arena and the squared
+    reach of a car to the target (Chipmunk's circle-circle test)."""
+    tx, ty = config.target or (0.0, 0.0)
+    dt, reach = config.dt, config.car_radius + config.target_radius
+    return np.array([
+        tx, ty, rate_max, config.car_radius, dt, closing, config.capture_radius, far,
+        (config.pursuer_speed + config.evader_speed) * dt, config.evader_speed * dt,
+        config.step_reward_weight, *config.arena, reach * reach,
+    ])  # fmt: skip
+
+
+# ---- numbers, as numpy computes them ----------------------------------------------------
+@inline
+def horner(h2: float, c: np.ndarray) -> float:
+    """``twocars.series.horner`` for one number, in its order of operations."""
+    acc = c[5] * h2
+    acc = (c[4] - acc) * h2
+    acc = (c[3] - acc) * h2
+    acc = (c[2] - acc) * h2
+    acc = (c[1] - acc) * h2
+    return c[0] - acc
+
+
+@inline
+def wrap(angle: float) -> float:
+    """``twocars.observation.wrap_array`` for one number."""
+    return angle - TAU * np.rint(angle * _INV_TAU)
+
+
+@inline
+def clip(v: float, lo: float, hi: float) -> float:
+    v = v if v > lo else lo
+    return v if v < hi else hi
+
+
+@inline
+def flat(array: np.ndarray) -> np.ndarray:
+    return array.reshape(-1)  # one index per car: half the cost of [a, i] (measured)

@@ -1,0 +1,163 @@
+"""The observation kernel (``twocars.observation.relative``) compiled: every car of chosen
+arenas observed, straight into float32; a 1v1 arena's pair of cars at once."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from twocars.fused.numbers import clip, inline, jit, wrap
+
+
+@inline
+def _targets(
+    j: int, a: int, c: int, x: np.ndarray, y: np.ndarray, has_target: bool, k: np.ndarray,
+    target_distance: np.ndarray, bearings: np.ndarray,
+) -> None:  # fmt: skip
+    """Each car's distance to the target, and the arguments of its bearing's arctangent."""
+    tx, ty = k[0], k[1]
+    for i in range(c):
+        if has_target:
+            tdx, tdy = tx - x[a, i], ty - y[a, i]
+            bearings[2, j, i] = tdy
+            bearings[3, j, i] = tdx
+            target_distance[a, i] = math.sqrt(tdx * tdx + tdy * tdy)
+        else:
+            target_distance[a, i] = 0.0
+
+
+@inline
+def _observe_arena(
+    j: int, a: int, c: int, x: np.ndarray, y: np.ndarray, heading: np.ndarray,
+    cos: np.ndarray, sin: np.ndarray, speed: np.ndarray, opp_speed: np.ndarray,
+    turn: np.ndarray, opponent: np.ndarray, has_target: bool, k: np.ndarray, obs: np.ndarray,
+    distance: np.ndarray, target_distance: np.ndarray, bearings: np.ndarray,
+) -> None:  # fmt: skip
+    """``twocars.observation.relative`` of the cars of arena ``a`` into ``obs[j]`` (see
+    ``observe``)."""
+    rate_max, min_distance = k[2], k[3]
+    _targets(j, a, c, x, y, has_target, k, target_distance, bearings)
+    for i in range(c):
+        o = opponent[a, i]
+        sx, sy, sth = x[a, i], y[a, i], heading[a, i]
+        sv, ov = speed[i], opp_speed[i]
+        co, si, oc, os_ = cos[a, i], sin[a, i], cos[a, o], sin[a, o]
+        dx = x[a, o] - sx
+        dy = y[a, o] - sy
+        x_rel = co * dy - si * dx  # Eqs 21-23's frame
+        y_rel = co * dx + si * dy
+        d = math.sqrt(dx * dx + dy * dy)  # Eq. 42
+        d_safe = d if d > min_distance else min_distance
+        dvx = ov * oc - sv * co
+        dvy = ov * os_ - sv * si
+        los_rate = clip((dx * dvy - dy * dvx) / (d_safe * d_safe), -rate_max, rate_max)
+        bearings[0, j, i] = -x_rel  # eps = atan2(-x_rel, y_rel)
+        bearings[1, j, i] = y_rel
+        row = obs[j, i]
+        row[1] = clip(turn[a, i] - los_rate, -rate_max, rate_max)  # eps_dot
+        row[2] = x_rel
+        row[3] = y_rel
+        row[4] = wrap(heading[a, o] - sth)  # psi
+        row[5] = d
+        row[6] = (dx * dvx + dy * dvy) / d_safe  # Eq. 44
+        row[8] = target_distance[a, i]
+        row[9] = target_distance[a, o]
+        row[10] = sx
+        row[11] = sy
+        row[12] = wrap(sth)
+        row[13] = los_rate
+        distance[a, i] = d
+
+
+@inline
+def _observe_pair(
+    j: int, a: int, x: np.ndarray, y: np.ndarray, heading: np.ndarray, cos: np.ndarray,
+    sin: np.ndarray, speed: np.ndarray, turn: np.ndarray, has_target: bool, k: np.ndarray,
+    obs: np.ndarray, distance: np.ndarray, target_distance: np.ndarray,
+    bearings: np.ndarray,
+) -> None:  # fmt: skip
+    """``_observe_arena`` of a 1v1 arena, whose two cars observe each other: they share the
+    distance, closing speed and line of sight, each computed once (as
+    ``twocars.observation.relative_pair``; the numbers are the same, negation being exact)."""
+    rate_max, min_distance = k[2], k[3]
+    _targets(j, a, 2, x, y, has_target, k, target_distance, bearings)
+    sx, sy, sth, ox, oy, oth = x[a, 0], y[a, 0], heading[a, 0], x[a, 1], y[a, 1], heading[a, 1]
+    co, si, oc, os_ = cos[a, 0], sin[a, 0], cos[a, 1], sin[a, 1]
+    dx = ox - sx
+    dy = oy - sy
+    d = math.sqrt(dx * dx + dy * dy)  # Eq. 42
+    d_safe = d if d > min_distance else min_distance
+    dvx = speed[1] * oc - speed[0] * co
+    dvy = speed[1] * os_ - speed[0] * si
+    d_rate = (dx * dvx + dy * dvy) / d_safe  # Eq. 44, the same seen from either car
+    los_rate = clip((dx * dvy - dy * dvx) / (d_safe * d_safe), -rate_max, rate_max)
+    x_rel, y_rel = co * dy - si * dx, co * dx + si * dy
+    ox_rel, oy_rel = oc * -dy - os_ * -dx, oc * -dx + os_ * -dy
+    bearings[0, j, 0], bearings[1, j, 0] = -x_rel, y_rel
+    bearings[0, j, 1], bearings[1, j, 1] = -ox_rel, oy_rel
+    t0, t1 = target_distance[a, 0], target_distance[a, 1]
+    for i in range(2):
+        row = obs[j, i]
+        if i == 0:
+            row[2], row[3], row[4] = x_rel, y_rel, wrap(oth - sth)
+            row[8], row[9], row[10], row[11], row[12] = t0, t1, sx, sy, wrap(sth)
+        else:
+            row[2], row[3], row[4] = ox_rel, oy_rel, wrap(sth - oth)
+            row[8], row[9], row[10], row[11], row[12] = t1, t0, ox, oy, wrap(oth)
+        row[1] = clip(turn[a, i] - los_rate, -rate_max, rate_max)  # eps_dot
+        row[5] = d
+        row[6] = d_rate
+        row[13] = los_rate
+        distance[a, i] = d
+
+
+@jit
+def observe(
+    rows: np.ndarray, x: np.ndarray, y: np.ndarray, heading: np.ndarray, cos: np.ndarray,
+    sin: np.ndarray, speed: np.ndarray, opp_speed: np.ndarray, turn: np.ndarray,
+    opponent: np.ndarray, has_target: bool, k: np.ndarray, obs: np.ndarray,
+    distance: np.ndarray, target_distance: np.ndarray, bearings: np.ndarray,
+) -> None:  # fmt: skip
+    """``twocars.observation.relative`` of every car of arenas ``rows`` to its ``opponent``
+    (a car index per car; ``speed``, ``opp_speed``: per car of an arena), written as float32
+    into ``obs[j]`` for ``rows[j]``, with the game's ``constants`` ``k``; the float64
+    distances (to the opponent, to the target) into ``distance`` and ``target_distance``
+    (indexed like ``x``), for the rewards and the next step. The two angles that need an
+    arctangent, eps and the target's angle, are left to ``bearings``: their arguments go
+    into ``bearings[:, j, i]``."""
+    c = x.shape[1]
+    for j in range(len(rows)):
+        if c == 2:
+            _observe_pair(
+                j, rows[j], x, y, heading, cos, sin, speed, turn, has_target, k, obs,
+                distance, target_distance, bearings,
+            )  # fmt: skip
+        else:
+            _observe_arena(
+                j, rows[j], c, x, y, heading, cos, sin, speed, opp_speed, turn, opponent,
+                has_target, k, obs, distance, target_distance, bearings,
+            )  # fmt: skip
+
+
+def bearings(
+    rows: np.ndarray, heading: np.ndarray, has_target: bool, obs: np.ndarray, args: np.ndarray
+) -> None:
+    """``observe``'s two arctangents, by numpy, and their entries of ``obs``: eps and the
+    target's angle (0 without a target)."""
+    np.arctan2(args[0], args[1], out=args[0])
+    if has_target:
+        np.arctan2(args[2], args[3], out=args[2])
+    _angles(rows, heading, has_target, args, obs)
+
+
+@jit
+def _angles(
+    rows: np.ndarray, heading: np.ndarray, has_target: bool, angles: np.ndarray, obs: np.ndarray
+) -> None:
+    c = heading.shape[1]
+    for j in range(len(rows)):
+        a = rows[j]
+        for i in range(c):
+            obs[j, i, 0] = angles[0, j, i]
+            obs[j, i, 7] = wrap(heading[a, i] - angles[2, j, i]) if has_target else 0.0
