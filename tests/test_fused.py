@@ -133,3 +133,30 @@ def test_series_longer_than_the_kernels_take_are_refused():
     with pytest.raises(ValueError, match="up to 6"):
         fused.coefficients([1.0] * 7)
     assert fused.coefficients([1.0, 0.5]).tolist() == [1.0, 0.5, 0.0, 0.0, 0.0, 0.0]
+
+
+@pytest.mark.parametrize("scale", [0.5, 1.0, 3.0])
+def test_compiled_dubins_paths_are_numpys(scale):
+    from twocars.dubins import best_cs_inside_batch
+    from twocars.fused.dubins import seek_steering
+
+    cfg = twocars.make_config()
+    rng = np.random.default_rng(11)
+    x0, y0, x1, y1 = cfg.arena
+    n = 20000
+    x, y = rng.uniform(x0 - 5, x1 + 5, n), rng.uniform(y0 - 5, y1 + 5, n)
+    theta = rng.uniform(-4.0, 4.0, n)
+    x[:5], y[:5] = cfg.target  # on the target: the turning circles' degenerate cases
+    x[5:10], y[5:10] = x0 + 1.0, y0 + 1.0  # in a corner: arcs that leave the arena
+    radius = scale * cfg.evader_speed / cfg.evader_turn_rate
+    paths = [
+        best_cs_inside_batch(x, y, theta, radius, *cfg.target, cfg.arena, compiled=c)
+        for c in (False, True)
+    ]
+    for a, b in zip(*paths, strict=True):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    assert 0 < paths[0][3].sum() < n and (paths[0][1] < 0).any() and (paths[0][1] > 0).any()
+    step = cfg.evader_turn_rate * cfg.dt
+    _, sigma, alpha, _ = paths[0]
+    expected = np.where(alpha < 1e-6, 0.0, sigma * np.minimum(alpha / step, 1.0))
+    assert np.array_equal(seek_steering(x, y, theta, radius, cfg.target, cfg.arena, step), expected)

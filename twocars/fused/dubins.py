@@ -1,0 +1,156 @@
+"""``twocars.dubins.best_cs_inside_batch`` compiled: the scripted evader's shortest CS paths
+that stay inside the arena, for many poses, in two passes around numpy's trigonometry.
+
+numpy computes the sines, cosines, arccosines and arctangents (its SIMD code, the numbers
+of the numpy version); the kernels do the rest of the arithmetic in the numpy version's
+order, one pose at a time, with no temporaries. The two give the same paths bit for bit
+(tested).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from twocars.fused.numbers import TAU, inline, jit
+
+_INV_TAU = 1.0 / TAU
+_HALF_PI = math.pi / 2
+_EXTREMES = np.array([k * math.pi / 2 for k in range(4)])  # the circle's extreme points' angles
+
+
+@jit
+def _centres(
+    x: np.ndarray, y: np.ndarray, sin_t: np.ndarray, cos_t: np.ndarray, radius: float,
+    tx: float, ty: float, out: np.ndarray,
+) -> None:  # fmt: skip
+    """For each turning direction s (0: left, 1: right): the turning circle's centre cx, cy
+    and the target seen from it dx, dy, dc2, and R / dc clipped to [-1, 1] (arccos's
+    argument), into ``out[s, 0:6]``."""
+    for s in range(2):
+        sigma = 1.0 if s == 0 else -1.0
+        for k in range(len(x)):
+            cx = x[k] - (sigma * radius) * sin_t[k]
+            cy = y[k] + (sigma * radius) * cos_t[k]
+            dx, dy = tx - cx, ty - cy
+            dc2 = dx * dx + dy * dy
+            r = radius / math.sqrt(dc2)  # inf at the centre: clipped to 1, as numpy's
+            r = r if r > -1.0 else -1.0
+            out[s, 0, k], out[s, 1, k], out[s, 2, k] = cx, cy, dx
+            out[s, 3, k], out[s, 4, k], out[s, 5, k] = dy, dc2, r if r < 1.0 else 1.0
+
+
+@inline
+def _mod_tau(angle: float) -> float:
+    return angle - TAU * math.floor(angle * _INV_TAU)
+
+
+@jit
+def _paths(
+    x: np.ndarray, theta: np.ndarray, radius: float, rect: np.ndarray, parts: np.ndarray,
+    gamma: np.ndarray, beta: np.ndarray, extremes: np.ndarray, out: np.ndarray,
+) -> None:  # fmt: skip
+    """The paths from ``_centres``'s parts and numpy's ``gamma`` (arccos) and ``beta``
+    (arctan2): (length, sigma, alpha, inside) of the chosen one into ``out[0:4]``."""
+    x0, y0, x1, y1 = rect[0], rect[1], rect[2], rect[3]
+    r2 = radius**2
+    for k in range(len(x)):
+        la = aa = lb = ab = 0.0
+        ia = ib = False
+        for s in range(2):
+            sigma = 1.0 if s == 0 else -1.0
+            cx, cy, dx, dy, dc2 = (
+                parts[s, 0, k],
+                parts[s, 1, k],
+                parts[s, 2, k],
+                parts[s, 3, k],
+                parts[s, 4, k],
+            )
+            dc = math.sqrt(dc2)
+            feasible = dc >= radius
+            final = beta[s, k] - sigma * (gamma[s, k] - _HALF_PI)
+            alpha = _mod_tau(sigma * (final - theta[k]))
+            if alpha > TAU - 1e-9:
+                alpha = 0.0
+            rest = dc2 - r2
+            straight = math.sqrt(rest if rest > 0.0 else 0.0)
+            length = radius * alpha + straight if feasible else np.inf
+            scale = radius / dc2
+            ex = cx + scale * (radius * dx + sigma * straight * dy)
+            ey = cy + scale * (radius * dy - sigma * straight * dx)
+            inside = feasible and x0 <= ex and ex <= x1 and y0 <= ey and ey <= y1
+            lo = theta[k] - sigma * _HALF_PI  # the start's angle
+            if sigma < 0:
+                lo = lo - alpha  # the end's: the swept range is [end, start]
+            x_in, y_in = x0 <= cx and cx <= x1, y0 <= cy and cy <= y1
+            right, top, left, bottom = cx + radius, cy + radius, cx - radius, cy - radius
+            if inside:  # each extreme point in the arena, or not swept (tested in that order)
+                inside = (x0 <= right and right <= x1 and y_in) or _mod_tau(
+                    extremes[0] - lo
+                ) > alpha
+            if inside:
+                inside = (x_in and y0 <= top and top <= y1) or _mod_tau(extremes[1] - lo) > alpha
+            if inside:
+                inside = (x0 <= left and left <= x1 and y_in) or _mod_tau(extremes[2] - lo) > alpha
+            if inside:
+                inside = (x_in and y0 <= bottom and bottom <= y1) or _mod_tau(
+                    extremes[3] - lo
+                ) > alpha
+            if s == 0:
+                la, aa, ia = length, alpha, inside
+            else:
+                lb, ab, ib = length, alpha, inside
+        take_b = (lb < la) if ia == ib else ib  # an arc inside first, then the shorter
+        out[0, k] = lb if take_b else la
+        out[1, k] = -1.0 if take_b else 1.0
+        out[2, k] = ab if take_b else aa
+        out[3, k] = 1.0 if (ib if take_b else ia) else 0.0
+
+
+def best_cs_inside_batch(
+    x: np.ndarray,
+    y: np.ndarray,
+    theta: np.ndarray,
+    radius: float,
+    tx: float,
+    ty: float,
+    rect: tuple[float, float, float, float],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``twocars.dubins.best_cs_inside_batch``, the same numbers: (length, sigma, alpha,
+    inside) arrays."""
+    x, y, theta = (np.ascontiguousarray(v, dtype=np.float64) for v in (x, y, theta))
+    parts = np.empty((2, 6, len(x)))
+    _centres(x, y, np.sin(theta), np.cos(theta), float(radius), float(tx), float(ty), parts)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        gamma = np.arccos(parts[:, 5])
+    beta = np.arctan2(parts[:, 3], parts[:, 2])
+    out = np.empty((4, len(x)))
+    rect_array = np.array(rect, dtype=np.float64)
+    _paths(x, theta, float(radius), rect_array, parts, gamma, beta, _EXTREMES, out)
+    return out[0], out[1], out[2], out[3].astype(bool)
+
+
+@jit
+def _steering(paths: np.ndarray, step: float, out: np.ndarray) -> None:
+    for k in range(paths.shape[1]):
+        sigma, alpha = paths[1, k], paths[2, k]
+        out[k] = 0.0 if alpha < 1e-6 else sigma * (alpha / step if alpha / step < 1.0 else 1.0)
+
+
+def seek_steering(
+    x: np.ndarray,
+    y: np.ndarray,
+    theta: np.ndarray,
+    radius: float,
+    point: tuple[float, float],
+    rect: tuple[float, float, float, float],
+    step: float,
+) -> np.ndarray:
+    """``twocars.policies.SeekPoint.batch``'s steering from the poses: the shorter CS path's
+    turn, scaled down on its last step (``step``: the turn of one step at the maximum
+    rate), 0 on the tangent."""
+    paths = np.stack(best_cs_inside_batch(x, y, theta, radius, *point, rect)[:3])
+    out = np.empty(len(paths[0]))
+    _steering(paths, float(step), out)
+    return out
