@@ -65,3 +65,24 @@ def test_errors_name_the_problem():
     game.close()  # idempotent
     with pytest.raises(RuntimeError, match="closed"):
         game.step(np.zeros((4, 2)))
+
+
+@pytest.mark.parametrize("spin", [0.0, 0.001])
+def test_sleeping_workers_wake_to_each_command(spin):
+    """Workers that sleep at once (spin 0) or after an idle while are woken by the next
+    command, and the games are still one batch's."""
+    import time
+
+    cfg = twocars.make_config()
+    one = BatchGame(cfg, 8)
+    with ShardedBatchGame(cfg, 8, workers=3, spin=spin) as many:
+        for game in (one, many):
+            game.reset(rng=np.random.default_rng(4))
+        for k in range(30):
+            if k % 10 == 0:
+                time.sleep(0.02)  # longer than the spin: the workers go to sleep
+            steering = np.full((8, 2), 0.3 * (-1) ** k)
+            for a, b in zip(one.step(steering), many.step(steering), strict=True):
+                assert a.tobytes() == b.tobytes(), k
+    with pytest.raises(ValueError, match="spin must be a number of seconds >= 0"):
+        ShardedBatchGame(cfg, 4, workers=2, spin=-1.0)

@@ -226,10 +226,16 @@ class BatchGame:
         self.grid.step(self.config.dt)
 
     # ---- one joint step of every arena --------------------------------------------------
-    def step(self, steering: np.ndarray, max_cycles: int | None = None):
+    def step(
+        self,
+        steering: np.ndarray,
+        max_cycles: int | None = None,
+        obs_out: np.ndarray | None = None,
+    ):
         """Move every live car (``steering`` of shape (n, cars), clipped to [-1, 1]; NaN is an
         error) for one dt. Returns (obs, rewards, terminated, truncated, outcome) arrays of
-        shape (n, cars); ``outcome`` codes are ``OUTCOMES`` (0: still playing)."""
+        shape (n, cars); ``outcome`` codes are ``OUTCOMES`` (0: still playing). ``obs_out``:
+        a float32 (n, cars, SIZE) array the observations go into (and are returned in)."""
         cfg = self.config
         if not self._ready:
             never = np.flatnonzero(~self._started)
@@ -249,7 +255,9 @@ class BatchGame:
                 batch_numpy.target_distance(self, self.x, self.y),
             )
         if self._fused is not None:
-            obs, d1, t1, rewards, outside, on_target = self._fused.advance(steering, playing)
+            obs, d1, t1, rewards, outside, on_target = self._fused.advance(
+                steering, playing, obs_out
+            )
         else:
             values, rewards, outside, on_target = batch_numpy.advance(self, steering, playing)
             d1, t1 = values[_D], None if cfg.target is None else values[_TD]
@@ -280,6 +288,9 @@ class BatchGame:
         self._before = (d1, t1)
         if self._fused is None:
             obs = batch_numpy.pack(values)
+        if obs_out is not None and obs is not obs_out:
+            obs_out[:] = obs
+            obs = obs_out
         return obs, rewards, terminated, truncated, outcome
 
     def _not_finite(self, flat: int) -> None:

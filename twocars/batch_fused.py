@@ -32,10 +32,11 @@ class Kernels:
         self.opp_speed = game._opp_speed[0].copy()  # per car of an arena
 
     def advance(
-        self, steering: np.ndarray, playing: np.ndarray
+        self, steering: np.ndarray, playing: np.ndarray, obs: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray, np.ndarray, np.ndarray]:
-        """``twocars.batch_numpy.advance`` by the kernels: (observations, distances to the
-        opponents and to the target, rewards, cars outside, evaders on the target)."""
+        """``twocars.batch_numpy.advance`` by the kernels: (observations, into ``obs`` if
+        given, distances to the opponents and to the target, rewards, cars outside, evaders
+        on the target)."""
         g, target = self.game, self.target
         (d0, t0), dt = g._before or (None, None), g.config.dt
         rec, body = g._car_records, g._body
@@ -47,7 +48,8 @@ class Kernels:
             g._not_finite(bad)
         g.grid.step(dt)  # the physics: one space.step for every arena
         shape = g.x.shape
-        obs = np.empty((g.n, g.n_cars, SIZE), dtype=np.float32)
+        if obs is None or obs.shape != (g.n, g.n_cars, SIZE) or obs.dtype != np.float32:
+            obs = np.empty((g.n, g.n_cars, SIZE), dtype=np.float32)
         d1, t1, rewards = np.empty(shape), np.empty(shape), np.empty(shape)
         outside, on_target = self.flat
         n_out, n_on = fused.after_physics(

@@ -4,10 +4,15 @@ first in this process and the others in worker processes, their arrays in shared
 Each shard is a slice of the one grid (``BatchGame(place=...)``): its arenas lie where they
 would in a single ``BatchGame`` of ``n``, so every number is the same and the games are bit
 for bit those of one core (tested). Games are independent, so a step is each shard's step
-at once: this process writes the steering into shared memory, wakes the workers (one
-message each), steps its own shard and waits for theirs. Restarts (``reset_poses``) are
-kept in shared memory and applied by each shard just before its next step or observation,
-with no message of their own.
+at once: this process writes the steering into shared memory, tells the workers, steps its
+own shard and waits for theirs. Restarts (``reset_poses``) are kept in shared memory and
+applied by each shard just before its next step or observation, with no message of their
+own.
+
+Commands and replies go through a shared control block, which a worker watches (spinning)
+for ``spin`` seconds after a command before it sleeps on its pipe: a message through a pipe
+costs 35 us each way on a 2-core VM (measured), a twentieth of a shard's step at 4096
+arenas. Steps taken back to back meet no wake-up; an idle worker costs no CPU.
 
     game = ShardedBatchGame(config, 4096, workers=2)
     game.reset_poses(poses, np.arange(4096))
@@ -23,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import math
 import multiprocessing as mp
+import time
 import traceback
 from multiprocessing.connection import Connection
 from multiprocessing.shared_memory import SharedMemory
@@ -53,6 +59,12 @@ _FIELDS: dict[str, tuple[tuple[str | int, ...], Any]] = {
     "steps": ((), np.int64),
 }
 _STATE = ("x", "y", "heading", "alive", "steps")  # copied out after each step
+_COMMANDS = ("step", "observe", "state", "close")
+# the control block (int64): the command's number, its code and argument; then per worker
+# the number of the last command it finished (negative: it failed) and whether it sleeps
+_SEQ, _CODE, _ARG, _HEAD = 0, 1, 2, 3
+SPIN = 0.002
+"""Seconds a worker watches the control block after a command before it sleeps."""
 _START_METHOD = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
 """Fork where there is one (no re-import of the caller's main module); elsewhere, spawn:
 then the script that makes the game needs the ``if __name__ == "__main__":`` guard."""
@@ -94,11 +106,16 @@ class _Shard:
             self.game.reset_poses(a["pose"][rows], rows)
         self._publish()
 
-    def step(self, max_cycles: int | None) -> None:
+    def step(self, max_cycles: int | None, obs: np.ndarray | None = None) -> None:
+        """The shard's step, its outputs into its rows of the shared arrays (the
+        observations into ``obs`` if given: this process's shard writes them straight into
+        the array ``ShardedBatchGame.step`` returns)."""
         self.restart()
         a = self.a
-        obs, rewards, terminated, truncated, outcome = self.game.step(a["steering"], max_cycles)
-        a["obs"][:], a["rewards"][:], a["outcome"][:] = obs, rewards, outcome
+        obs, rewards, terminated, truncated, outcome = self.game.step(
+            a["steering"], max_cycles, obs_out=a["obs"] if obs is None else obs
+        )
+        a["rewards"][:], a["outcome"][:] = rewards, outcome
         a["terminated"][:], a["truncated"][:] = terminated, truncated
         self._publish()
 
@@ -117,28 +134,67 @@ class _Shard:
 
 
 def _serve(
-    config: GameConfig, lo: int, hi: int, n: int, cars: int, name: str, pipe: Connection
+    config: GameConfig,
+    lo: int,
+    hi: int,
+    n: int,
+    cars: int,
+    names: tuple[str, str],
+    k: int,
+    spin: float,
+    pipe: Connection,
 ) -> None:  # pragma: no cover - runs in the worker processes (tested through the game)
-    shared = _Shared(n, cars, name)
+    shared, control = _Shared(n, cars, names[0]), SharedMemory(name=names[1])
+    ctl = np.ndarray((_HEAD + 2 * k + 2,), np.int64, buffer=control.buf)
+    done, asleep = _HEAD + 2 * k, _HEAD + 2 * k + 1
     try:
         shard = _Shard(config, lo, hi, n, shared.rows(lo, hi))
         pipe.send(("ok", None))
+        last = 0
         while True:
-            try:
-                command, arg = pipe.recv()
-            except EOFError:  # the game's process is gone
+            seq = _next_command(ctl, last, asleep, spin, pipe)
+            if seq is None:  # the game's process is gone
                 return
+            last = seq
+            command, arg = _COMMANDS[int(ctl[_CODE])], int(ctl[_ARG])
             if command == "close":
                 return
             try:
-                getattr(shard, command)(*arg)
-                pipe.send(("ok", None))
+                if command == "step":
+                    shard.step(None if arg < 0 else arg)
+                else:
+                    getattr(shard, command)()
+                ctl[done] = seq
             except Exception:  # sent back, raised in the game's process
                 pipe.send(("error", traceback.format_exc()))
+                ctl[done] = -seq
     except Exception:  # the shard could not be made: sent back
         pipe.send(("error", traceback.format_exc()))
     finally:
+        del ctl
         shared.memory.close()
+        control.close()
+
+
+def _next_command(
+    ctl: np.ndarray, last: int, asleep: int, spin: float, pipe: Connection
+) -> int | None:  # pragma: no cover - runs in the worker processes
+    """Wait for a command after number ``last``: watch the control block for ``spin``
+    seconds, then sleep on the pipe (the game's process wakes a sleeping worker). None if
+    the game's process is gone."""
+    start = time.perf_counter()
+    while ctl[_SEQ] == last:
+        if time.perf_counter() - start < spin:
+            continue
+        ctl[asleep] = 1
+        if ctl[_SEQ] == last:  # no command came in between: sleep
+            try:
+                pipe.recv_bytes()  # a wake-up (perhaps an old one: then watch again)
+            except EOFError:
+                return None
+        ctl[asleep] = 0
+        start = time.perf_counter()
+    return int(ctl[_SEQ])
 
 
 class ShardedBatchGame:
@@ -148,9 +204,13 @@ class ShardedBatchGame:
     ``heading``, ``alive`` and ``steps`` are copies of its arrays (the restarts given so far
     applied). Use it as a context manager, or call ``close()``."""
 
-    def __init__(self, config: GameConfig, n: int, *, workers: int = 2) -> None:
+    def __init__(self, config: GameConfig, n: int, *, workers: int = 2, spin: float = SPIN) -> None:
+        """``spin``: seconds a worker watches for the next command before it sleeps
+        (``SPIN``; 0: sleep at once, a wake-up per command)."""
         if not is_integer(workers) or workers < 1:
             raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+        if not spin >= 0:
+            raise ValueError(f"spin must be a number of seconds >= 0, got {spin!r}")
         if not is_integer(n) or n < 1:
             raise ValueError(f"the number of arenas must be an integer >= 1, got {n!r}")
         n, workers = int(n), min(int(workers), int(n))
@@ -160,14 +220,18 @@ class ShardedBatchGame:
         self._bounds = list(zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True))
         self._shared = _Shared(n, self.n_cars)
         self._a = self._shared.arrays
+        self._control = SharedMemory(create=True, size=8 * (_HEAD + 2 * workers))
+        self._ctl = np.ndarray((_HEAD + 2 * workers,), np.int64, buffer=self._control.buf)
+        self._ctl[:] = 0
         self._pipes: list[Connection] = []
         self._procs: list[Any] = []
         self._closed = False
         try:
             context: Any = mp.get_context(_START_METHOD)
-            for lo, hi in self._bounds[1:]:
+            names = (self._shared.memory.name, self._control.name)
+            for k, (lo, hi) in enumerate(self._bounds[1:]):
                 mine, theirs = context.Pipe()
-                args = (config, lo, hi, n, self.n_cars, self._shared.memory.name, theirs)
+                args = (config, lo, hi, n, self.n_cars, names, k, float(spin), theirs)
                 proc = context.Process(target=_serve, args=args, daemon=True)
                 proc.start()
                 theirs.close()
@@ -175,7 +239,7 @@ class ShardedBatchGame:
                 self._procs.append(proc)
             lo, hi = self._bounds[0]
             self._own = _Shard(config, lo, hi, n, self._shared.rows(lo, hi))
-            self._wait()
+            self._wait_started()
         except BaseException:
             self.close()
             raise
@@ -213,11 +277,13 @@ class ShardedBatchGame:
                 f"steering of arena {bad[0]}, {self.config.agents[bad[1]]} is not finite"
             )
         self._a["steering"][:] = steering
-        self._call("step", max_cycles)
-        a = self._a
+        a, (lo, hi) = self._a, self._bounds[0]
+        obs = np.empty_like(a["obs"])
+        self._call("step", max_cycles, obs[lo:hi])  # this shard's rows written in place
+        obs[hi:] = a["obs"][hi:]
         return (
-            a["obs"].copy(), a["rewards"].copy(), a["terminated"].copy(),
-            a["truncated"].copy(), a["outcome"].copy(),
+            obs, a["rewards"].copy(), a["terminated"].copy(), a["truncated"].copy(),
+            a["outcome"].copy(),
         )  # fmt: skip
 
     def observe(self) -> np.ndarray:
@@ -243,10 +309,16 @@ class ShardedBatchGame:
 
     def _call(self, command: str, *args: Any) -> None:
         self._check_open()
-        for pipe in self._pipes:
-            pipe.send((command, args))
+        ctl = self._ctl
+        ctl[_CODE] = _COMMANDS.index(command)
+        ctl[_ARG] = -1 if not args or args[0] is None else int(args[0])  # max_cycles
+        ctl[_SEQ] += 1  # the command, seen by the workers (written last)
+        for k, pipe in enumerate(self._pipes):
+            if ctl[_HEAD + 2 * k + 1]:  # asleep: wake it
+                pipe.send_bytes(b"")
         try:
-            getattr(self._own, command)(*args)
+            own = getattr(self._own, command)
+            own(*args) if command == "step" else own()
         except Exception:  # the workers are waited for; this shard's error is raised
             with contextlib.suppress(RuntimeError):
                 self._wait()
@@ -254,6 +326,24 @@ class ShardedBatchGame:
         self._wait()
 
     def _wait(self) -> None:
+        """Wait for every worker to finish the current command; raise their errors."""
+        ctl, seq, failed = self._ctl, int(self._ctl[_SEQ]), []
+        for k, (pipe, proc) in enumerate(zip(self._pipes, self._procs, strict=True)):
+            done, checks = _HEAD + 2 * k, 0
+            while abs(int(ctl[done])) != seq:
+                checks += 1
+                if checks % 4096 == 0 and not proc.is_alive():
+                    failed.append(f"the worker of shard {k + 1} died")
+                    break
+            else:
+                if ctl[done] < 0:
+                    lo, hi = self._bounds[k + 1]
+                    detail = pipe.recv()[1] if pipe.poll(5.0) else "(no report)"
+                    failed.append(f"shard {k + 1} (arenas {lo}-{hi - 1}) failed:\n{detail}")
+        self._raise(failed)
+
+    def _wait_started(self) -> None:
+        """Wait for the workers' shards to be made (a message each)."""
         failed = []
         for k, pipe in enumerate(self._pipes, start=1):
             try:
@@ -264,6 +354,9 @@ class ShardedBatchGame:
             if status != "ok":
                 lo, hi = self._bounds[k]
                 failed.append(f"shard {k} (arenas {lo}-{hi - 1}) failed:\n{detail}")
+        self._raise(failed)
+
+    def _raise(self, failed: list[str]) -> None:
         if failed:
             if any("died" in f for f in failed):
                 self.close()
@@ -274,9 +367,12 @@ class ShardedBatchGame:
         if self._closed:
             return
         self._closed = True
+        if "_ctl" in self.__dict__:
+            self._ctl[_CODE] = _COMMANDS.index("close")
+            self._ctl[_SEQ] += 1
         for pipe in self._pipes:
             with contextlib.suppress(OSError, ValueError):  # a worker already gone
-                pipe.send(("close", ()))
+                pipe.send_bytes(b"")  # a sleeping worker wakes to the command
         for proc in self._procs:
             proc.join(timeout=5)
             if proc.is_alive():
@@ -288,6 +384,10 @@ class ShardedBatchGame:
         self._shared.arrays = {}
         self._shared.memory.close()
         self._shared.memory.unlink()
+        if "_control" in self.__dict__:
+            del self._ctl
+            self._control.close()
+            self._control.unlink()
 
     def __enter__(self) -> ShardedBatchGame:
         return self
