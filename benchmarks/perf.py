@@ -254,6 +254,80 @@ def plot_scaling(result: dict[str, Any], path: str) -> None:
     plt.close(fig)
 
 
+def batched_figures(n: int, steps: int, repeats: int, workers: int) -> dict[str, Any]:
+    """The batched figures at ``n`` arenas, ``repeats`` rounds interleaved (each round: the
+    batched arenas with pymunk's part alone after them, the ``workers`` processes, the
+    vector env, VMAS): each figure the median of its runs, each ratio the median of the
+    rounds' ratios (the same round's numbers, so the machine's drift cancels). Printed."""
+    batch_steps = max(200, steps // n)
+    rounds: dict[str, list[float]] = {
+        k: [] for k in ("batched", "pymunk", "multi", "vector", "vmas")
+    }
+    for r in range(repeats):
+        rate, physics = batched_steps_per_second(n, batch_steps, seed=r)
+        rounds["batched"].append(rate)
+        rounds["pymunk"].append(physics)
+        if workers > 1:
+            rounds["multi"].append(batched_steps_per_second(n, batch_steps, r, workers)[0])
+        rounds["vector"].append(vector_env_steps_per_second(n, batch_steps, seed=r))
+        vmas = vmas_steps_per_second(n, batch_steps)
+        if vmas is not None:
+            rounds["vmas"].append(vmas)
+    med = {k: statistics.median(v) if v else None for k, v in rounds.items()}
+
+    def ratio(key: str, inverse: bool = False) -> float:
+        pairs = zip(rounds[key], rounds["batched"], strict=True)
+        return statistics.median((b / a) if inverse else (a / b) for a, b in pairs)
+
+    out: dict[str, Any] = {
+        "arenas": n,
+        "median_steps_per_s": med["batched"],
+        "runs": rounds["batched"],
+        "pymunk_step_s": med["pymunk"],
+        "pymunk_runs": rounds["pymunk"],
+        "ceiling_share": statistics.median(
+            b * p / n for b, p in zip(rounds["batched"], rounds["pymunk"], strict=True)
+        ),
+        "vector_env_steps_per_s": med["vector"],
+        "vector_env_runs": rounds["vector"],
+        "vector_env_share": ratio("vector"),
+    }
+    print(
+        f"{'batched':>18}: {med['batched']:>10,.0f} env-steps/s at {n} arenas (median of {repeats})"
+    )
+    print(
+        f"{'pymunk alone':>18}: {med['pymunk'] * 1e6:>10,.0f} us per step of the {n} arenas "
+        f"(a ceiling of {n / med['pymunk']:,.0f} env-steps/s; the batched: "
+        f"{out['ceiling_share']:.0%} of it)"
+    )
+    if workers > 1:
+        out.update(
+            workers=workers,
+            multicore_steps_per_s=med["multi"],
+            multicore_runs=rounds["multi"],
+            multicore_speedup=ratio("multi"),
+        )
+        print(
+            f"{'multicore':>18}: {med['multi']:>10,.0f} env-steps/s on {workers} processes "
+            f"({out['multicore_speedup']:.2f}x one core)"
+        )
+    print(
+        f"{'vector env':>18}: {med['vector']:>10,.0f} env-steps/s ({out['vector_env_share']:.0%} of the batched)"
+    )
+    if rounds["vmas"]:
+        out.update(
+            vmas_steps_per_s=med["vmas"],
+            vmas_runs=rounds["vmas"],
+            ratio_vs_vmas=ratio("vmas", True),
+        )
+        print(
+            f"{'vmas simple_tag':>18}: {med['vmas']:>10,.0f} env-steps/s ({out['ratio_vs_vmas']:.2f}x)"
+        )
+    else:
+        print("vmas not installed: no batched comparison")
+    return out
+
+
 EVALUATED = ("facl_improved", "facl_batched", "qlearning", "pn", "pure_pursuit")
 
 
@@ -311,57 +385,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     else:
         print("mpe2 not installed (pip install 'twocars[peers]'): no ratio")
     if args.batch:
-        batch_steps = max(200, args.steps // args.batch)
-        timed, multicore = [], []
-        for r in range(args.repeats):  # interleaved with the multicore runs
-            timed.append(batched_steps_per_second(args.batch, batch_steps, seed=r))
-            if args.workers > 1:
-                multicore.append(
-                    batched_steps_per_second(args.batch, batch_steps, r, args.workers)[0]
-                )
-        runs = [rate for rate, _ in timed]
-        physics = statistics.median(seconds for _, seconds in timed)
-        result["batched"] = {
-            "arenas": args.batch,
-            "median_steps_per_s": statistics.median(runs),
-            "runs": runs,
-            "pymunk_step_s": physics,
-        }
-        print(
-            f"{'batched':>18}: {result['batched']['median_steps_per_s']:>10,.0f} env-steps/s at {args.batch} arenas"
-        )
-        print(
-            f"{'pymunk alone':>18}: {physics * 1e6:>10,.0f} us per step of the {args.batch}"
-            f" arenas (at most {args.batch / physics:,.0f} env-steps/s)"
-        )
-        if multicore:
-            fast = statistics.median(multicore)
-            result["batched"].update(
-                workers=args.workers,
-                multicore_steps_per_s=fast,
-                multicore_runs=multicore,
-                multicore_speedup=fast / result["batched"]["median_steps_per_s"],
-            )
-            print(
-                f"{'multicore':>18}: {fast:>10,.0f} env-steps/s on {args.workers} processes "
-                f"({result['batched']['multicore_speedup']:.2f}x one core)"
-            )
-        vector = statistics.median(
-            vector_env_steps_per_second(args.batch, batch_steps, seed=r)
-            for r in range(args.repeats)
-        )
-        result["batched"]["vector_env_steps_per_s"] = vector
-        share = vector / result["batched"]["median_steps_per_s"]
-        print(f"{'vector env':>18}: {vector:>10,.0f} env-steps/s ({share:.0%} of the batched)")
-        vmas = vmas_steps_per_second(args.batch, batch_steps)
-        if vmas is not None:
-            result["batched"]["vmas_steps_per_s"] = vmas
-            result["batched"]["ratio_vs_vmas"] = result["batched"]["median_steps_per_s"] / vmas
-            print(
-                f"{'vmas simple_tag':>18}: {vmas:>10,.0f} env-steps/s ({result['batched']['ratio_vs_vmas']:.2f}x)"
-            )
-        else:
-            print("vmas not installed: no batched comparison")
+        result["batched"] = batched_figures(args.batch, args.steps, args.repeats, args.workers)
     if args.evaluate:
         result["evaluation_s"] = evaluation_seconds(args.evaluate, args.repeats)
         for name, seconds in result["evaluation_s"].items():
