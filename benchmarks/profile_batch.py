@@ -21,17 +21,28 @@ import numpy as np
 import twocars
 from twocars.malloc import keep_freed_memory
 
-BATCH_PARTS = {
+COMMON_PARTS = {
     "pymunk (space.step and the records)": ("grid.py", "step"),
     "pymunk's contacts (arbiters out)": ("grid.py", "contacts"),
-    "observation kernel": ("batch.py", "_kernel"),
-    "packing the observations (float32)": ("batch.py", "_pack"),
-    "half-turn series (kinematics)": ("series.py", "half_turn"),
     "rules: contacts, target, walls, settle": ("batch.py", "_resolve"),
     "rules: decided games, time out": ("batch.py", "_end"),
-    "rewards (Eq. 45, progress)": ("rewards.py", "reinforcement"),
     "restarts (reset_poses)": ("batch.py", "reset_poses"),
-    "restarted bodies moved (_jump)": ("batch.py", "_jump"),
+}
+COMPILED_PARTS = {
+    "the move into pymunk's records (fused.move)": ("step.py", "move"),
+    "after the physics: poses, observation, rewards, walls (fused.after_physics)": (
+        "step.py",
+        "after_physics",
+    ),
+    "the observation's two arctangents (fused.bearings)": ("observe.py", "bearings"),
+    "terminated, truncated (fused.ends)": ("step.py", "ends"),
+}
+NUMPY_PARTS = {
+    "observation kernel": ("batch_numpy.py", "kernel"),
+    "packing the observations (float32)": ("batch_numpy.py", "pack"),
+    "half-turn series (kinematics)": ("series.py", "half_turn"),
+    "rewards (Eq. 45, progress)": ("rewards.py", "reinforcement"),
+    "restarted bodies moved (jump)": ("batch_numpy.py", "jump"),
 }
 VECTOR_PARTS = {
     "the batched step (BatchGame.step)": ("batch.py", "step"),
@@ -72,6 +83,9 @@ def main(argv: list[str] | None = None) -> dict[str, str]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--arenas", type=int, default=4096)
     parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument(
+        "--numpy", action="store_true", help="the numpy step (default: numba's where installed)"
+    )
     args = parser.parse_args(argv)
     if args.arenas < 1 or args.steps < 1:
         parser.error("--arenas and --steps must be >= 1")
@@ -83,8 +97,9 @@ def main(argv: list[str] | None = None) -> dict[str, str]:
     rng = np.random.default_rng(0)
     pool = sample_poses(cfg, rng, 256)
     actions = rng.uniform(-1.0, 1.0, (8, n, 2))
-    game = BatchGame(cfg, n)
+    game = BatchGame(cfg, n, compiled=False if args.numpy else None)
     game.reset_poses(pool[np.arange(n) % 256], np.arange(n))
+    parts = {**COMMON_PARTS, **(COMPILED_PARTS if game.compiled else NUMPY_PARTS)}
 
     def play_batch(steps: int) -> None:
         for k in range(steps):
@@ -98,7 +113,7 @@ def main(argv: list[str] | None = None) -> dict[str, str]:
     play_batch(20)
     batch = _table(
         _profile(step_batch, args.steps),
-        BATCH_PARTS,
+        parts,
         ("profile_batch.py", "step_batch"),
         args.steps,
     )
@@ -122,7 +137,9 @@ def main(argv: list[str] | None = None) -> dict[str, str]:
         ("profile_batch.py", "step_vector"),
         args.steps,
     )
-    print(f"## {n} batched arenas, random actions\n\n{batch}\n")
+    print(
+        f"## {n} batched arenas ({'numba' if game.compiled else 'numpy'}), random actions\n\n{batch}\n"
+    )
     print(f"## the vector env, {n} games, its scripted evader\n\n{vector}")
     return {"batch": batch, "vector": vector}
 

@@ -14,8 +14,11 @@ cosines and sines carried by angle addition with the half turns' Taylor series (
 1e-14 of np.cos over a whole game, tested).
 
 The game is the single env's: the same Eqs 19-20 steering with exact arc integration, the
-same observation kernel (``twocars.observation.relative`` with ``xp=ARRAY``, run once per
-step: its distances serve the rewards), rewards (``twocars.rewards``) and rules. The static
+same observation kernel (``twocars.observation.relative``, run once per step: its distances
+serve the rewards), rewards (``twocars.rewards``) and rules. The step's arithmetic is
+``twocars.batch_fused``'s (numba's kernels, ``twocars.fused``) where numba is installed,
+else ``twocars.batch_numpy``'s (whole numpy arrays); the two play the same games bit for
+bit (tested). The static
 geometry is tested as arrays, with Chipmunk's own rules on pymunk's own numbers: a car
 leaves when its centre crosses the arena's boundary (when its disc would touch the single
 arena's offset walls); an evader is on the target by Chipmunk's circle-circle test on the
