@@ -264,7 +264,7 @@ def test_perf_benchmark_measures_both_envs(tmp_path):
     assert (
         len(result["batched"]["vector_env_runs"]) == 2 and result["batched"]["vector_env_share"] > 0
     )
-    assert 0 < result["batched"]["ceiling_share"] and len(result["batched"]["pymunk_runs"]) == 2
+    assert result["batched"]["ceiling_share"] > 0 and len(result["batched"]["pymunk_runs"]) == 2
     if importlib.util.find_spec("vmas") is not None and importlib.util.find_spec("torch"):
         assert result["batched"]["vmas_steps_per_s"] > 0 and result["batched"]["ratio_vs_vmas"] > 0
         assert len(result["batched"]["vmas_runs"]) == 2  # interleaved with the other figures

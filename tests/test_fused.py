@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -160,3 +161,24 @@ def test_compiled_dubins_paths_are_numpys(scale):
     _, sigma, alpha, _ = paths[0]
     expected = np.where(alpha < 1e-6, 0.0, sigma * np.minimum(alpha / step, 1.0))
     assert np.array_equal(seek_steering(x, y, theta, radius, cfg.target, cfg.arena, step), expected)
+
+
+def test_the_kernels_cache_is_keyed_by_their_sources(monkeypatch, tmp_path):
+    """numba checks a cached kernel against its own file only: the cache's folder is named
+    by the hash of every kernel source, so an edit of an inlined part elsewhere recompiles."""
+    from twocars.fused import numbers
+
+    monkeypatch.delenv("NUMBA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    folder = numbers._cache_dir()
+    assert folder is not None and folder.startswith(str(tmp_path / "twocars" / "numba"))
+    sources = tmp_path / "copy"
+    sources.mkdir()
+    for path in Path(numbers.__file__).parent.glob("*.py"):
+        (sources / path.name).write_bytes(path.read_bytes())
+    monkeypatch.setattr(numbers, "__file__", str(sources / "numbers.py"))
+    assert numbers._cache_dir() == folder  # the same sources, the same folder
+    (sources / "observe.py").write_text((sources / "observe.py").read_text() + "\n# edited\n")
+    assert numbers._cache_dir() != folder
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "mine"))
+    assert numbers._cache_dir() is None  # the user's own choice: numba's

@@ -3,8 +3,11 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
+import tempfile
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,18 +27,50 @@ TAU = 2.0 * math.pi
 _INV_TAU = 1.0 / TAU
 
 
-def jit(function: Any) -> Any:
+def _cache_dir() -> str | None:
+    """numba's cache for these kernels, in a folder named by their sources' hash: numba
+    checks a cached function against its own file only, so a kernel whose inlined parts
+    changed in another file would load stale code (seen). None (numba's own place) when
+    the user set ``NUMBA_CACHE_DIR`` or the folder cannot be written."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return None
+    sources = sorted(Path(__file__).parent.glob("*.py"))
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()[:16]
+    home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = Path(home) / "twocars" / "numba" / digest
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=folder).close()
+    except OSError:
+        return None
+    return str(folder)
+
+
+_CACHE = _cache_dir() if numba is not None else None
+
+
+def _njit(function: Any, **options: Any) -> Any:
     if numba is None:
         return function  # plain Python (very slow): BatchGame does not use it without numba
-    return numba.njit(nogil=True, cache=True, error_model="numpy")(function)
+    saved = numba.config.CACHE_DIR
+    if _CACHE is not None:  # numba picks the cache's folder here, at decoration
+        numba.config.CACHE_DIR = _CACHE
+    try:
+        return numba.njit(nogil=True, cache=True, error_model="numpy", **options)(function)
+    finally:
+        numba.config.CACHE_DIR = saved
+
+
+def jit(function: Any) -> Any:
+    """A kernel: compiled, cached, without the GIL, numpy's floating-point errors (inf and
+    NaN, no exceptions)."""
+    return _njit(function)
 
 
 def inline(function: Any) -> Any:
     """A kernel's part, inlined where it is called (numba's own inlining: a call per arena
     with a dozen arrays costs more than the arena's arithmetic, measured)."""
-    if numba is None:
-        return function
-    return numba.njit(nogil=True, cache=True, error_model="numpy", inline="always")(function)
+    return _njit(function, inline="always")
 
 
 TERMS = 6

@@ -20,7 +20,7 @@ def _targets(
     for i in range(c):
         if has_target:
             tdx, tdy = tx - x[a, i], ty - y[a, i]
-            bearings[2, j, i] = tdy
+            bearings[1, j, i] = tdy
             bearings[3, j, i] = tdx
             target_distance[a, i] = math.sqrt(tdx * tdx + tdy * tdy)
         else:
@@ -53,7 +53,7 @@ def _observe_arena(
         dvy = ov * os_ - sv * si
         los_rate = clip((dx * dvy - dy * dvx) / (d_safe * d_safe), -rate_max, rate_max)
         bearings[0, j, i] = -x_rel  # eps = atan2(-x_rel, y_rel)
-        bearings[1, j, i] = y_rel
+        bearings[2, j, i] = y_rel
         row = obs[j, i]
         row[1] = clip(turn[a, i] - los_rate, -rate_max, rate_max)  # eps_dot
         row[2] = x_rel
@@ -94,8 +94,8 @@ def _observe_pair(
     los_rate = clip((dx * dvy - dy * dvx) / (d_safe * d_safe), -rate_max, rate_max)
     x_rel, y_rel = co * dy - si * dx, co * dx + si * dy
     ox_rel, oy_rel = oc * -dy - os_ * -dx, oc * -dx + os_ * -dy
-    bearings[0, j, 0], bearings[1, j, 0] = -x_rel, y_rel
-    bearings[0, j, 1], bearings[1, j, 1] = -ox_rel, oy_rel
+    bearings[0, j, 0], bearings[2, j, 0] = -x_rel, y_rel
+    bearings[0, j, 1], bearings[2, j, 1] = -ox_rel, oy_rel
     t0, t1 = target_distance[a, 0], target_distance[a, 1]
     for i in range(2):
         row = obs[j, i]
@@ -125,7 +125,7 @@ def observe(
     distances (to the opponent, to the target) into ``distance`` and ``target_distance``
     (indexed like ``x``), for the rewards and the next step. The two angles that need an
     arctangent, eps and the target's angle, are left to ``bearings``: their arguments go
-    into ``bearings[:, j, i]``."""
+    into ``bearings[:, j, i]``: (eps's y, the target's y, eps's x, the target's x)."""
     c = x.shape[1]
     for j in range(len(rows)):
         if c == 2:
@@ -145,9 +145,10 @@ def bearings(
 ) -> None:
     """``observe``'s two arctangents, by numpy, and their entries of ``obs``: eps and the
     target's angle (0 without a target)."""
-    np.arctan2(args[0], args[1], out=args[0])
-    if has_target:
-        np.arctan2(args[2], args[3], out=args[2])
+    if has_target:  # the two in one call: (eps's, the target's) over (x's, x's)
+        np.arctan2(args[:2], args[2:], out=args[:2])
+    else:
+        np.arctan2(args[0], args[2], out=args[0])
     _angles(rows, heading, has_target, args, obs)
 
 
@@ -160,4 +161,4 @@ def _angles(
         a = rows[j]
         for i in range(c):
             obs[j, i, 0] = angles[0, j, i]
-            obs[j, i, 7] = wrap(heading[a, i] - angles[2, j, i]) if has_target else 0.0
+            obs[j, i, 7] = wrap(heading[a, i] - angles[1, j, i]) if has_target else 0.0

@@ -1,0 +1,234 @@
+"""The batched arenas' figures of ``benchmarks.perf``: ``BatchGame`` at n arenas, pymunk's
+part alone (the ceiling the physics sets), the arenas on several processes, the Gymnasium
+vector env and VMAS's ``simple_tag`` at the same sizes, and the scaling plot."""
+
+from __future__ import annotations
+
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import twocars
+
+WARMUP = 20
+"""Untimed steps before each batched run (and VMAS's)."""
+
+
+def vector_env_steps_per_second(n: int, steps: int, seed: int = 0) -> float:
+    """Env-steps per second of the Gymnasium vector env (``gymnasium.make_vec(
+    "twocars/Pursuer-v0", vectorization_mode="vector_entry_point")``) with ``n`` games and
+    its scripted evader, random actions drawn beforehand, after ``WARMUP`` untimed steps."""
+    import gymnasium
+
+    env = gymnasium.make_vec(
+        "twocars/Pursuer-v0", num_envs=n, vectorization_mode="vector_entry_point"
+    )
+    env.reset(seed=seed)
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (8, n, 1)).astype(np.float32)
+    for k in range(WARMUP):  # untimed: the first steps fault in fresh memory
+        env.step(actions[k % 8])
+    start = time.perf_counter()
+    for k in range(steps):
+        env.step(actions[k % 8])
+    return n * steps / (time.perf_counter() - start)
+
+
+def batched_steps_per_second(
+    n: int, steps: int, seed: int = 0, workers: int = 1
+) -> tuple[float, float]:
+    """Env-steps per second of ``n`` batched arenas (``twocars.batch``) stepped with random
+    actions, observations and rewards included, finished arenas restarted (in the timing)
+    from a pool of starts drawn beforehand, after ``WARMUP`` untimed steps; and, for reference, pymunk's part alone (the
+    velocities set and ``space.step``, repeated on the same space afterwards with the cars
+    at rest: a lower bound, its cache undisturbed by the rest of the step) in seconds per
+    step. With ``workers`` > 1 the arenas are split over that many processes
+    (``twocars.workers``) and pymunk's part is not timed (NaN)."""
+    from twocars.batch import BatchGame
+    from twocars.starts import sample_poses
+    from twocars.workers import ShardedBatchGame
+
+    cfg = twocars.make_config()
+    rng = np.random.default_rng(seed)
+    pool = sample_poses(cfg, rng, 256)  # (256, cars, 3)
+    game: Any = BatchGame(cfg, n) if workers == 1 else ShardedBatchGame(cfg, n, workers=workers)
+    game.reset_poses(pool[np.arange(n) % 256], np.arange(n))
+    actions = rng.uniform(-1.0, 1.0, (8, n, game.n_cars))
+
+    def play(first: int, count: int) -> None:
+        for k in range(first, first + count):
+            game.step(actions[k % 8])
+            done = np.flatnonzero(game.over())
+            game.reset_poses(pool[(k + np.arange(len(done))) % 256], done)
+
+    play(0, WARMUP)  # untimed: the first steps fault in the step's fresh memory
+    start = time.perf_counter()
+    play(WARMUP, steps)
+    rate = n * steps / (time.perf_counter() - start)
+    if workers > 1:
+        game.close()
+        return rate, float("nan")
+    game.stop_cars()  # the cars stay in their arenas (the work is the same)
+    start = time.perf_counter()
+    for _ in range(steps):
+        game.step_physics()
+    return rate, (time.perf_counter() - start) / steps
+
+
+def vmas_steps_per_second(n: int, steps: int) -> float | None:
+    """VMAS ``simple_tag`` (1 adversary, 1 good agent) on the CPU, if vmas is installed."""
+    try:
+        import torch
+        import vmas
+    except ImportError:
+        return None
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # one core, as the batched arenas
+    env = vmas.make_env("simple_tag", num_envs=n, device="cpu", continuous_actions=True,
+                        num_good_agents=1, num_adversaries=1, num_landmarks=0)  # fmt: skip
+    env.reset()
+    for _ in range(WARMUP):
+        env.step([torch.rand(n, 2) * 2 - 1 for _ in env.agents])
+    start = time.perf_counter()
+    for _ in range(steps):
+        env.step([torch.rand(n, 2) * 2 - 1 for _ in env.agents])
+    rate = n * steps / (time.perf_counter() - start)
+    torch.set_num_threads(threads)
+    return rate
+
+
+SCALING_SIZES = (1, 4, 16, 64, 256, 1024, 4096, 16384)
+"""The numbers of arenas of ``--scaling``."""
+
+
+def scaling(repeats: int, workers: int, sizes: tuple[int, ...] = SCALING_SIZES) -> dict[str, Any]:
+    """Env-steps per second against the number of arenas: the batched arenas on one core
+    (and on ``workers`` processes if > 1) and VMAS's ``simple_tag`` on one thread, each the
+    median of ``repeats`` runs of about 200k env-steps (at least 50 steps) per size."""
+    rows = []
+    for n in sizes:
+        steps = max(50, min(2000, 200_000 // n))
+        row: dict[str, Any] = {"arenas": n, "steps": steps}
+        row["batched"] = statistics.median(
+            batched_steps_per_second(n, steps, seed=r)[0] for r in range(repeats)
+        )
+        if workers > 1:
+            row["multicore"] = statistics.median(
+                batched_steps_per_second(n, steps, seed=r, workers=workers)[0]
+                for r in range(repeats)
+            )
+        vmas = [vmas_steps_per_second(n, steps) for _ in range(repeats)]
+        row["vmas"] = None if vmas[0] is None else statistics.median(v for v in vmas if v)
+        rows.append(row)
+        print(f"{n:>6} arenas: " + ", ".join(
+            f"{k} {v:,.0f}/s" for k, v in row.items() if k in ("batched", "multicore", "vmas") and v
+        ))  # fmt: skip
+    return {"workers": workers, "repeats": repeats, "rows": rows}
+
+
+def plot_scaling(result: dict[str, Any], path: str) -> None:
+    """The ``scaling`` result as a log-log figure (PNG, written atomically)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from benchmarks.figures import save_figure
+
+    rows = result["rows"]
+    arenas = [r["arenas"] for r in rows]
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    lines = [("batched", "twocars BatchGame, 1 core", "tab:blue", "o")]
+    if result["workers"] > 1:
+        lines.append(("multicore", f"twocars, {result['workers']} processes", "tab:green", "s"))
+    lines.append(("vmas", "VMAS simple_tag 1v1, CPU, 1 thread", "tab:red", "^"))
+    for key, label, color, marker in lines:
+        points = [(a, r[key]) for a, r in zip(arenas, rows, strict=True) if r.get(key)]
+        if points:
+            ax.plot(*zip(*points, strict=True), marker=marker, color=color, label=label)
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("parallel arenas (envs)")
+    ax.set_ylabel("env-steps per second")
+    ax.set_title("Env-steps per second against the number of arenas (random actions)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    fig.tight_layout()
+    save_figure(fig, Path(path))
+    plt.close(fig)
+
+
+def batched_figures(n: int, steps: int, repeats: int, workers: int) -> dict[str, Any]:
+    """The batched figures at ``n`` arenas, ``repeats`` rounds interleaved (each round: the
+    batched arenas with pymunk's part alone after them, the ``workers`` processes, the
+    vector env, VMAS): each figure the median of its runs, each ratio the median of the
+    rounds' ratios (the same round's numbers, so the machine's drift cancels). Printed."""
+    batch_steps = max(200, steps // n)
+    rounds: dict[str, list[float]] = {
+        k: [] for k in ("batched", "pymunk", "multi", "vector", "vmas")
+    }
+    for r in range(repeats):
+        rate, physics = batched_steps_per_second(n, batch_steps, seed=r)
+        rounds["batched"].append(rate)
+        rounds["pymunk"].append(physics)
+        if workers > 1:
+            rounds["multi"].append(batched_steps_per_second(n, batch_steps, r, workers)[0])
+        rounds["vector"].append(vector_env_steps_per_second(n, batch_steps, seed=r))
+        vmas = vmas_steps_per_second(n, batch_steps)
+        if vmas is not None:
+            rounds["vmas"].append(vmas)
+    med = {k: statistics.median(v) for k, v in rounds.items() if v}
+
+    def ratio(key: str, inverse: bool = False) -> float:
+        pairs = zip(rounds[key], rounds["batched"], strict=True)
+        return statistics.median((b / a) if inverse else (a / b) for a, b in pairs)
+
+    out: dict[str, Any] = {
+        "arenas": n,
+        "median_steps_per_s": med["batched"],
+        "runs": rounds["batched"],
+        "pymunk_step_s": med["pymunk"],
+        "pymunk_runs": rounds["pymunk"],
+        "ceiling_share": statistics.median(
+            b * p / n for b, p in zip(rounds["batched"], rounds["pymunk"], strict=True)
+        ),
+        "vector_env_steps_per_s": med["vector"],
+        "vector_env_runs": rounds["vector"],
+        "vector_env_share": ratio("vector"),
+    }
+    print(
+        f"{'batched':>18}: {med['batched']:>10,.0f} env-steps/s at {n} arenas (median of {repeats})"
+    )
+    print(
+        f"{'pymunk alone':>18}: {med['pymunk'] * 1e6:>10,.0f} us per step of the {n} arenas "
+        f"(a ceiling of {n / med['pymunk']:,.0f} env-steps/s; the batched: "
+        f"{out['ceiling_share']:.0%} of it)"
+    )
+    if workers > 1:
+        out.update(
+            workers=workers,
+            multicore_steps_per_s=med["multi"],
+            multicore_runs=rounds["multi"],
+            multicore_speedup=ratio("multi"),
+        )
+        print(
+            f"{'multicore':>18}: {med['multi']:>10,.0f} env-steps/s on {workers} processes "
+            f"({out['multicore_speedup']:.2f}x one core)"
+        )
+    print(
+        f"{'vector env':>18}: {med['vector']:>10,.0f} env-steps/s ({out['vector_env_share']:.0%} of the batched)"
+    )
+    if "vmas" in med:
+        out.update(
+            vmas_steps_per_s=med["vmas"],
+            vmas_runs=rounds["vmas"],
+            ratio_vs_vmas=ratio("vmas", True),
+        )
+        print(
+            f"{'vmas simple_tag':>18}: {med['vmas']:>10,.0f} env-steps/s ({out['ratio_vs_vmas']:.2f}x)"
+        )
+    else:
+        print("vmas not installed: no batched comparison")
+    return out
