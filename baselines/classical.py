@@ -119,6 +119,7 @@ class WallAwareEvader(PolicyAgent):
     ``twocars.evasion.room_to_stay``)."""
 
     name = "evade"
+    batched = True  # Evade.batch: the law's numbers row by row, compiled (twocars.fused.evasion)
 
     def __init__(self, config: GameConfig, role: str = "evader", trigger: float = 0.75) -> None:
         self.trigger = float(trigger)

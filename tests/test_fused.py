@@ -182,3 +182,31 @@ def test_the_kernels_cache_is_keyed_by_their_sources(monkeypatch, tmp_path):
     assert numbers._cache_dir() != folder
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "mine"))
     assert numbers._cache_dir() is None  # the user's own choice: numba's
+
+
+def test_compiled_wall_aware_evader_is_the_law_row_by_row():
+    from twocars.evasion import evade
+    from twocars.observation import index
+
+    cfg = twocars.make_config(target=None)
+    law = evade(cfg)
+    rng = np.random.default_rng(5)
+    game = BatchGame(cfg, 64)
+    game.reset(rng=rng)
+    rows = []
+    for _ in range(150):
+        rows.append(game.observe()[:, 1].copy())
+        game.step(rng.uniform(-1, 1, game.x.shape))
+        done = game.over()
+        if done.any():
+            game.reset(mask=done, rng=rng)
+    obs = np.concatenate(rows)
+    near = obs[:1500].copy()  # poses by the walls: the law's fallback steerings
+    x, heading = (int(i) for i in index("x", "heading"))
+    near[:, x] = rng.uniform(cfg.arena[0] + 3, cfg.arena[0] + 40, len(near))
+    near[:, heading] = rng.uniform(-np.pi, np.pi, len(near))
+    obs = np.concatenate([obs, near])
+    expected = np.array([law(row) for row in obs])
+    assert np.array_equal(law.batch(obs), expected)
+    fallback = np.isin(expected, [-0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75])  # STEERINGS
+    assert len(np.unique(expected)) > 10 and fallback.any() and (np.abs(expected) == 1.0).any()

@@ -28,7 +28,9 @@ from typing import Any
 
 import numpy as np
 
+from twocars import fused
 from twocars.config import GameConfig
+from twocars.fused.evasion import evade_many
 from twocars.observation import index, wrap
 from twocars.policies import turn_toward
 from twocars.starts import Start
@@ -36,6 +38,7 @@ from twocars.starts import Start
 _X, _Y, _H, _XR, _YR, _PSI, _D = (
     int(i) for i in index("x", "y", "heading", "x_rel", "y_rel", "psi", "distance")
 )
+_COLUMNS = np.array([_X, _Y, _H, _XR, _YR, _PSI, _D])
 STEERINGS = np.linspace(-1.0, 1.0, 9)
 """The steerings the evader weighs (its wish among them)."""
 HORIZON = 60
@@ -120,6 +123,21 @@ class Evade:
             aim = (2 * x - px, 2 * y - py)
         wish = turn_toward(wrap(th - math.atan2(aim[1] - y, aim[0] - x)), self.turn_rate, self.dt)
         return self.inside(x, y, th, wish)
+
+    def batch(self, obs: np.ndarray) -> np.ndarray:
+        """``__call__`` of each row of ``obs`` (k, SIZE): the same numbers, compiled where
+        numba is installed (``twocars.fused.evasion``; tested row by row)."""
+        if not fused.ENABLED:
+            return np.array([self(row) for row in obs], dtype=np.float64)
+        along, left, _ = self._arcs
+        k = np.array([self.turn_rate, self.speed, self.dt, self.pursuer_radius, self.trigger])
+        out = np.empty(len(obs))
+        evade_many(
+            np.ascontiguousarray(obs), _COLUMNS, np.append(k, self.margin),
+            np.array(self.inner), np.array(self.arena, dtype=np.float64), along, left,
+            STEERINGS, out,
+        )  # fmt: skip
+        return out
 
     def poses(self, x: Any, y: Any, heading: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The poses reached from poses (x, y, heading) (floats, or arrays of shape (m,)) by
