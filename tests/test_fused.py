@@ -206,7 +206,8 @@ def test_compiled_wall_aware_evader_is_the_law_row_by_row():
     near[:, x] = rng.uniform(cfg.arena[0] + 3, cfg.arena[0] + 40, len(near))
     near[:, heading] = rng.uniform(-np.pi, np.pi, len(near))
     obs = np.concatenate([obs, near])
-    expected = np.array([law(row) for row in obs])
+    expected = np.array([law.steer(row) for row in obs])  # the law in Python
     assert np.array_equal(law.batch(obs), expected)
+    assert [law(row) for row in obs[:300]] == expected[:300].tolist()  # one at a time too
     fallback = np.isin(expected, [-0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75])  # STEERINGS
     assert len(np.unique(expected)) > 10 and fallback.any() and (np.abs(expected) == 1.0).any()

@@ -79,6 +79,7 @@ class Evade:
     """Least distance kept between the car's centre and a wall, px (its radius and more)."""
     trigger: float = 0.75
     _arcs: tuple[np.ndarray, np.ndarray, np.ndarray] = field(init=False, repr=False, compare=False)
+    _numbers: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         # each steering of STEERINGS held k = 1 .. HORIZON steps, in the car's own frame
@@ -97,6 +98,9 @@ class Evade:
             table += [along - side * r * np.sin(turn), left + side * r * np.cos(turn)]
         along_left = (np.ascontiguousarray(table[0::2]), np.ascontiguousarray(table[1::2]))
         object.__setattr__(self, "_arcs", (*along_left, turn))
+        k = [self.turn_rate, self.speed, self.dt, self.pursuer_radius, self.trigger, self.margin]
+        numbers = (np.array(k), np.array(self.inner), np.array(self.arena, dtype=np.float64))
+        object.__setattr__(self, "_numbers", numbers)  # the compiled law's
 
     @property
     def radius(self) -> float:
@@ -110,6 +114,12 @@ class Evade:
         return x0 + gap, y0 + gap, x1 - gap, y1 - gap
 
     def __call__(self, obs: np.ndarray) -> float:
+        if fused.ENABLED:  # the same numbers, compiled (tested): 120 us a call in Python
+            return float(self.batch(np.asarray(obs).reshape(1, -1))[0])
+        return self.steer(obs)
+
+    def steer(self, obs: np.ndarray) -> float:
+        """The law in Python (what ``twocars.fused.evasion`` compiles)."""
         x, y, th = float(obs[_X]), float(obs[_Y]), float(obs[_H])
         c, s = math.cos(th), math.sin(th)
         xr, yr = float(obs[_XR]), float(obs[_YR])
@@ -128,15 +138,13 @@ class Evade:
         """``__call__`` of each row of ``obs`` (k, SIZE): the same numbers, compiled where
         numba is installed (``twocars.fused.evasion``; tested row by row)."""
         if not fused.ENABLED:
-            return np.array([self(row) for row in obs], dtype=np.float64)
+            return np.array([self.steer(row) for row in obs], dtype=np.float64)
         along, left, _ = self._arcs
-        k = np.array([self.turn_rate, self.speed, self.dt, self.pursuer_radius, self.trigger])
+        k, inner, arena = self._numbers
         out = np.empty(len(obs))
         evade_many(
-            np.ascontiguousarray(obs), _COLUMNS, np.append(k, self.margin),
-            np.array(self.inner), np.array(self.arena, dtype=np.float64), along, left,
-            STEERINGS, out,
-        )  # fmt: skip
+            np.ascontiguousarray(obs), _COLUMNS, k, inner, arena, along, left, STEERINGS, out
+        )
         return out
 
     def poses(self, x: Any, y: Any, heading: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
