@@ -211,3 +211,14 @@ def test_compiled_wall_aware_evader_is_the_law_row_by_row():
     assert [law(row) for row in obs[:300]] == expected[:300].tolist()  # one at a time too
     fallback = np.isin(expected, [-0.75, -0.5, -0.25, 0.0, 0.25, 0.5, 0.75])  # STEERINGS
     assert len(np.unique(expected)) > 10 and fallback.any() and (np.abs(expected) == 1.0).any()
+
+
+@pytest.mark.parametrize("compiled", [False, True])
+def test_observing_arenas_out_of_range_is_an_index_error(compiled):
+    game = BatchGame(twocars.make_config(), 4, compiled=compiled)
+    game.reset(rng=np.random.default_rng(0))
+    with pytest.raises(IndexError):
+        game.observe([1, 4])
+    assert np.array_equal(game.observe([-1]), game.observe([3]))
+    mask = np.array([True, False, True, False])
+    assert np.array_equal(game.observe(mask), game.observe([0, 2]))

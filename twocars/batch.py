@@ -148,6 +148,7 @@ class BatchGame:
             reach = config.car_radius + config.target_radius
             self._reach2 = reach * reach
         self._fused = Kernels(self) if self.compiled else None
+        self._arenas = np.arange(n)  # observe(which): indices checked (and masks taken) by numpy
 
     # ---- state in and out ---------------------------------------------------------------
     def poses(self) -> np.ndarray:
@@ -211,12 +212,13 @@ class BatchGame:
 
     def observe(self, which: np.ndarray | None = None) -> np.ndarray:
         """Every car's observation, shape (n, cars, SIZE), float32 (``twocars.observation``);
-        with ``which`` (arena indices) only those arenas', (len(which), cars, SIZE)."""
+        with ``which`` (arena indices, or a mask) only those arenas', (len(which), cars, SIZE)."""
+        rows = None if which is None else self._arenas[np.asarray(which)]  # numpy's checks
         if self._fused is not None:
-            rows = self._fused.rows if which is None else np.asarray(which, dtype=np.intp)
             shape = self.x.shape  # the distances are not kept
+            rows = self._fused.rows if rows is None else rows
             return self._fused.observe(rows, np.empty(shape), np.empty(shape))[0]
-        values = batch_numpy.kernel(self, slice(None) if which is None else np.asarray(which))
+        values = batch_numpy.kernel(self, slice(None) if rows is None else rows)
         return batch_numpy.pack(values)
 
     # ---- pymunk's part alone (benchmarks.perf: the ceiling the physics sets) -------------
