@@ -222,3 +222,20 @@ def test_observing_arenas_out_of_range_is_an_index_error(compiled):
     assert np.array_equal(game.observe([-1]), game.observe([3]))
     mask = np.array([True, False, True, False])
     assert np.array_equal(game.observe(mask), game.observe([0, 2]))
+
+
+def test_compiled_laws_refuse_what_they_would_read_past():
+    from twocars.dubins import best_cs_inside_batch
+    from twocars.evasion import evade
+
+    law = evade(twocars.make_config(target=None))
+    with pytest.raises(ValueError, match="rows of 14 entries"):
+        law.batch(np.zeros((3, 5), np.float32))
+    cfg = twocars.make_config()
+    with pytest.raises(ValueError, match="broadcast"):
+        best_cs_inside_batch(np.zeros(3), np.zeros(2), np.zeros(3), 50.0, *cfg.target, cfg.arena)
+    one = best_cs_inside_batch(np.array([100.0, 200.0]), 150.0, 0.3, 50.0, *cfg.target, cfg.arena)
+    both = best_cs_inside_batch(
+        np.array([100.0, 200.0]), np.full(2, 150.0), np.full(2, 0.3), 50.0, *cfg.target, cfg.arena
+    )
+    assert all(np.array_equal(a, b) for a, b in zip(one, both, strict=True))

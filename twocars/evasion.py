@@ -31,7 +31,7 @@ import numpy as np
 from twocars import fused
 from twocars.config import GameConfig
 from twocars.fused.evasion import evade_many
-from twocars.observation import index, wrap
+from twocars.observation import SIZE, index, wrap
 from twocars.policies import turn_toward
 from twocars.starts import Start
 
@@ -137,6 +137,9 @@ class Evade:
     def batch(self, obs: np.ndarray) -> np.ndarray:
         """``__call__`` of each row of ``obs`` (k, SIZE): the same numbers, compiled where
         numba is installed (``twocars.fused.evasion``; tested row by row)."""
+        obs = np.asarray(obs)
+        if obs.ndim != 2 or obs.shape[1] <= _COLUMNS.max():
+            raise ValueError(f"observations must be rows of {SIZE} entries, got shape {obs.shape}")
         if not fused.ENABLED:
             return np.array([self.steer(row) for row in obs], dtype=np.float64)
         along, left, _ = self._arcs

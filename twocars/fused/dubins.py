@@ -119,7 +119,10 @@ def best_cs_inside_batch(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``twocars.dubins.best_cs_inside_batch``, the same numbers: (length, sigma, alpha,
     inside) arrays."""
-    x, y, theta = (np.ascontiguousarray(v, dtype=np.float64) for v in (x, y, theta))
+    x, y, theta = (  # one pose per entry (the kernels read them as flat arrays)
+        np.ascontiguousarray(v, dtype=np.float64).reshape(-1)
+        for v in np.broadcast_arrays(x, y, theta)
+    )
     parts = np.empty((2, 6, len(x)))
     _centres(x, y, np.sin(theta), np.cos(theta), float(radius), float(tx), float(ty), parts)
     with np.errstate(invalid="ignore", divide="ignore"):
