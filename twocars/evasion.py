@@ -22,6 +22,7 @@ the plan that made the pose viable remains one after the step, so from a viable 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -236,8 +237,13 @@ def evade(config: GameConfig, trigger: float = 0.75) -> Evade:
     )  # fmt: skip
 
 
+@functools.lru_cache(maxsize=16)
+def _law(config: GameConfig) -> Evade:
+    return evade(config)  # its arc table is built once per game, not once per start
+
+
 def room_to_stay(config: GameConfig, start: Start) -> bool:
     """A start filter: every evader starts ``viable``, so that ``Evade`` never leaves the
     arena (a start heading into a wall too close to turn away is no game)."""
-    law = evade(config)
+    law = _law(config)
     return all(law.viable(*start[f"evader_{j}"]) for j in range(config.n_evaders))
