@@ -139,7 +139,6 @@ def test_series_longer_than_the_kernels_take_are_refused():
 @pytest.mark.parametrize("scale", [0.5, 1.0, 3.0])
 def test_compiled_dubins_paths_are_numpys(scale):
     from twocars.dubins import best_cs_inside_batch
-    from twocars.fused.dubins import seek_steering
 
     cfg = twocars.make_config()
     rng = np.random.default_rng(11)
@@ -157,10 +156,6 @@ def test_compiled_dubins_paths_are_numpys(scale):
     for a, b in zip(*paths, strict=True):
         assert a.dtype == b.dtype and np.array_equal(a, b)
     assert 0 < paths[0][3].sum() < n and (paths[0][1] < 0).any() and (paths[0][1] > 0).any()
-    step = cfg.evader_turn_rate * cfg.dt
-    _, sigma, alpha, _ = paths[0]
-    expected = np.where(alpha < 1e-6, 0.0, sigma * np.minimum(alpha / step, 1.0))
-    assert np.array_equal(seek_steering(x, y, theta, radius, cfg.target, cfg.arena, step), expected)
 
 
 def test_the_kernels_cache_is_keyed_by_their_sources(monkeypatch, tmp_path):

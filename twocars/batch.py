@@ -147,8 +147,8 @@ class BatchGame:
             self._ty = self._oyc + config.target[1]
             reach = config.car_radius + config.target_radius
             self._reach2 = reach * reach
-        self._fused = Kernels(self) if self.compiled else None
         self._arenas = np.arange(n)  # observe(which): indices checked (and masks taken) by numpy
+        self._fused = Kernels(self) if self.compiled else None
 
     # ---- state in and out ---------------------------------------------------------------
     def poses(self) -> np.ndarray:
@@ -213,12 +213,10 @@ class BatchGame:
     def observe(self, which: np.ndarray | None = None) -> np.ndarray:
         """Every car's observation, shape (n, cars, SIZE), float32 (``twocars.observation``);
         with ``which`` (arena indices, or a mask) only those arenas', (len(which), cars, SIZE)."""
-        rows = None if which is None else self._arenas[np.asarray(which)]  # numpy's checks
+        rows = self._arenas if which is None else self._arenas[np.asarray(which)]  # checked
         if self._fused is not None:
-            shape = self.x.shape  # the distances are not kept
-            rows = self._fused.rows if rows is None else rows
-            return self._fused.observe(rows, np.empty(shape), np.empty(shape))[0]
-        values = batch_numpy.kernel(self, slice(None) if rows is None else rows)
+            return self._fused.observe(rows)[0]
+        values = batch_numpy.kernel(self, slice(None) if which is None else rows)
         return batch_numpy.pack(values)
 
     # ---- pymunk's part alone (benchmarks.perf: the ceiling the physics sets) -------------
@@ -251,7 +249,7 @@ class BatchGame:
         steering = np.ascontiguousarray(steering, dtype=np.float64)
         if steering.shape != self.x.shape:
             raise ValueError(f"steering must have shape {self.x.shape}, got {steering.shape}")
-        if not self.compiled and not np.isfinite(steering).all():  # compiled: in the kernel
+        if self._fused is None and not np.isfinite(steering).all():  # else: in the kernel
             self._not_finite(int(np.flatnonzero(~np.isfinite(steering))[0]))
         playing = self.alive.copy()
         if self._before is None:  # distances to the opponents before the step
@@ -270,7 +268,7 @@ class BatchGame:
         outcome = np.zeros(self.x.shape, dtype=np.int64)
         out = self._resolve(playing, outcome, rewards, outside, on_target)
         self._end(out, outcome, rewards, max_cycles)
-        if self.compiled:
+        if self._fused is not None:
             terminated, truncated = fused.ends(playing, outcome, TIME_OUT)
         else:
             terminated = playing & (outcome > 0) & (outcome != TIME_OUT)
@@ -278,12 +276,12 @@ class BatchGame:
         if self.n_cars > 2:  # new opponents: observe them (the cars out no longer turn)
             self._assign()
             if self._fused is not None:
-                obs, d1, t1 = self._fused.observe(self._fused.rows, d1, np.empty(d1.shape))
+                obs, d1, t1 = self._fused.observe(self._arenas, d1, np.empty(d1.shape))
             else:
                 values = batch_numpy.kernel(self)
                 d1, t1 = values[_D], None if cfg.target is None else values[_TD]
         elif len(out):  # a car put out of the game this step stops turning
-            if self.compiled:  # eps_dot = clip(-los_rate): los_rate is within the clip
+            if self._fused is not None:  # eps_dot = clip(-los_rate): within the clip
                 flat = obs.reshape(-1, SIZE)
                 flat[out, _EPS_DOT] = -flat[out, _LOS_RATE]
             else:

@@ -22,11 +22,10 @@ class Kernels:
         cfg, n, c = game.config, game.n, game.n_cars
         self.game = game
         self.series = tuple(fused.coefficients(k) for k in game._series or ())
-        self.rows = np.arange(n)
         self.flat = np.zeros((2, n * c), dtype=np.intp)  # outside, on the target
         self.k = fused.constants(cfg, game._rate_max, game._c, game._far)
         self.args = np.zeros((4, n, c))  # the arctangents' arguments
-        self.arena = np.array(cfg.arena, dtype=np.float64)
+        self.scratch = np.zeros((2, n, c))  # observe's distances, when not kept
         self.seen = np.zeros(n, dtype=bool)  # restart's scratch mask
         self.target = cfg.target is not None
         self.opp_speed = game._opp_speed[0].copy()  # per car of an arena
@@ -57,16 +56,19 @@ class Kernels:
             g.turn, g.speed, self.opp_speed, g.opponent, target, self.k, obs, d1, t1,
             self.args, d0, t0 if target else d0, playing, g.n_p, rewards, outside, on_target,
         )  # fmt: skip
-        fused.bearings(self.rows, g.heading, target, obs, self.args)
+        fused.bearings(g._arenas, g.heading, target, obs, self.args)
         t = t1 if target else None
         return obs, d1, t, rewards, outside[:n_out].copy(), on_target[:n_on].copy()
 
     def observe(
-        self, rows: np.ndarray, d: np.ndarray, t: np.ndarray
+        self, rows: np.ndarray, d: np.ndarray | None = None, t: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The observation of arenas ``rows`` (float32), with every car's distances to its
-        opponent and to the target (None without one) written into ``d``, ``t``."""
+        opponent and to the target (None without one) written into ``d``, ``t`` (default:
+        scratch arrays, for an observation whose distances are not kept)."""
         g = self.game
+        d = self.scratch[0] if d is None else d
+        t = self.scratch[1] if t is None else t
         obs = np.empty((len(rows), g.n_cars, SIZE), dtype=np.float32)
         args = np.empty((4, len(rows), g.n_cars))
         fused.observe(
@@ -88,7 +90,7 @@ class Kernels:
             return False
         d0, t0 = g._before
         if not fused.restart(
-            which, pose, self.arena, g.offset, g.x, g.y, g.heading, g._start, g.turn,
+            which, pose, g.offset, g.x, g.y, g.heading, g._start, g.turn,
             g.alive, g.steps, g._captures, g._reached, g.capture_point, g._restarted,
             self.seen, self.k, self.target, d0, t0 if t0 is not None else d0,
         ):  # fmt: skip

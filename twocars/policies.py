@@ -14,10 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from twocars import fused
 from twocars.config import GameConfig
 from twocars.dubins import best_cs_inside, best_cs_inside_batch
-from twocars.fused import dubins as fused_dubins
 from twocars.observation import index, wrap
 
 Policy = Callable[[np.ndarray], float]
@@ -83,8 +81,7 @@ class SeekPoint:
         x, y, th = (obs[:, k].astype(np.float64) for k in (_X, _Y, _HEADING))
         radius = self.speed / self.turn_rate
         step = self.turn_rate * self.dt
-        if fused.ENABLED:  # the same numbers (tested), compiled
-            return fused_dubins.seek_steering(x, y, th, radius, self.point, self.arena, step)
+        # compiled where numba is installed (twocars.fused.dubins, the same numbers)
         _, sigma, alpha, _ = best_cs_inside_batch(x, y, th, radius, *self.point, self.arena)
         return np.where(alpha < 1e-6, 0.0, sigma * np.minimum(alpha / step, 1.0))
 

@@ -317,8 +317,7 @@ class ShardedBatchGame:
             if ctl[_HEAD + 2 * k + 1]:  # asleep: wake it
                 pipe.send_bytes(b"")
         try:
-            own = getattr(self._own, command)
-            own(*args) if command == "step" else own()
+            getattr(self._own, command)(*args)
         except Exception:  # the workers are waited for; this shard's error is raised
             with contextlib.suppress(RuntimeError):
                 self._wait()

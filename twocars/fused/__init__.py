@@ -18,7 +18,7 @@ bit: observations, rewards, outcomes, poses.
 
 numba is optional (``pip install 'twocars[fast]'``); without it, or with the environment
 variable ``TWOCARS_NUMBA=0``, ``BatchGame`` uses numpy. The observation's entries are
-written here in ``twocars.observation.NAMES`` order: a new entry of
+written here by name (``twocars.fused.observe``): a new entry of
 ``twocars.observation.TABLE`` needs its line in ``_observe_arena`` and ``_observe_pair``
 too (the test above fails until it has them).
 """

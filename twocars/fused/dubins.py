@@ -132,28 +132,3 @@ def best_cs_inside_batch(
     rect_array = np.array(rect, dtype=np.float64)
     _paths(x, theta, float(radius), rect_array, parts, gamma, beta, _EXTREMES, out)
     return out[0], out[1], out[2], out[3].astype(bool)
-
-
-@jit
-def _steering(paths: np.ndarray, step: float, out: np.ndarray) -> None:
-    for k in range(paths.shape[1]):
-        sigma, alpha = paths[1, k], paths[2, k]
-        out[k] = 0.0 if alpha < 1e-6 else sigma * (alpha / step if alpha / step < 1.0 else 1.0)
-
-
-def seek_steering(
-    x: np.ndarray,
-    y: np.ndarray,
-    theta: np.ndarray,
-    radius: float,
-    point: tuple[float, float],
-    rect: tuple[float, float, float, float],
-    step: float,
-) -> np.ndarray:
-    """``twocars.policies.SeekPoint.batch``'s steering from the poses: the shorter CS path's
-    turn, scaled down on its last step (``step``: the turn of one step at the maximum
-    rate), 0 on the tangent."""
-    paths = np.stack(best_cs_inside_batch(x, y, theta, radius, *point, rect)[:3])
-    out = np.empty(len(paths[0]))
-    _steering(paths, float(step), out)
-    return out

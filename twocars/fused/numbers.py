@@ -4,13 +4,14 @@
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from twocars.observation import TAU
 
 numba: Any
 try:  # numba is optional: numpy is the fallback
@@ -23,7 +24,6 @@ AVAILABLE = numba is not None
 ENABLED = AVAILABLE and os.environ.get("TWOCARS_NUMBA", "1") != "0"
 """``BatchGame`` uses these kernels by default (numba installed, ``TWOCARS_NUMBA`` not 0)."""
 
-TAU = 2.0 * math.pi
 _INV_TAU = 1.0 / TAU
 
 

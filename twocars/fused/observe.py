@@ -8,6 +8,16 @@ import math
 import numpy as np
 
 from twocars.fused.numbers import clip, inline, jit, wrap
+from twocars.observation import index
+
+# the observation's entries by name (numba takes module-level ints as constants)
+_ENTRIES = (
+    "eps eps_dot x_rel y_rel psi distance distance_rate target_angle target_distance "
+    "opponent_target_distance x y heading los_rate"
+)
+EPS, EPS_DOT, X_REL, Y_REL, PSI, D, D_RATE, T_ANGLE, T_DIST, O_T_DIST, X, Y, HEADING, LOS = (
+    int(k) for k in index(*_ENTRIES.split())
+)
 
 
 @inline
@@ -55,18 +65,18 @@ def _observe_arena(
         bearings[0, j, i] = -x_rel  # eps = atan2(-x_rel, y_rel)
         bearings[2, j, i] = y_rel
         row = obs[j, i]
-        row[1] = clip(turn[a, i] - los_rate, -rate_max, rate_max)  # eps_dot
-        row[2] = x_rel
-        row[3] = y_rel
-        row[4] = wrap(heading[a, o] - sth)  # psi
-        row[5] = d
-        row[6] = (dx * dvx + dy * dvy) / d_safe  # Eq. 44
-        row[8] = target_distance[a, i]
-        row[9] = target_distance[a, o]
-        row[10] = sx
-        row[11] = sy
-        row[12] = wrap(sth)
-        row[13] = los_rate
+        row[EPS_DOT] = clip(turn[a, i] - los_rate, -rate_max, rate_max)
+        row[X_REL] = x_rel
+        row[Y_REL] = y_rel
+        row[PSI] = wrap(heading[a, o] - sth)
+        row[D] = d
+        row[D_RATE] = (dx * dvx + dy * dvy) / d_safe  # Eq. 44
+        row[T_DIST] = target_distance[a, i]
+        row[O_T_DIST] = target_distance[a, o]
+        row[X] = sx
+        row[Y] = sy
+        row[HEADING] = wrap(sth)
+        row[LOS] = los_rate
         distance[a, i] = d
 
 
@@ -100,15 +110,17 @@ def _observe_pair(
     for i in range(2):
         row = obs[j, i]
         if i == 0:
-            row[2], row[3], row[4] = x_rel, y_rel, wrap(oth - sth)
-            row[8], row[9], row[10], row[11], row[12] = t0, t1, sx, sy, wrap(sth)
+            row[X_REL], row[Y_REL], row[PSI] = x_rel, y_rel, wrap(oth - sth)
+            row[T_DIST], row[O_T_DIST], row[X], row[Y] = t0, t1, sx, sy
+            row[HEADING] = wrap(sth)
         else:
-            row[2], row[3], row[4] = ox_rel, oy_rel, wrap(sth - oth)
-            row[8], row[9], row[10], row[11], row[12] = t1, t0, ox, oy, wrap(oth)
-        row[1] = clip(turn[a, i] - los_rate, -rate_max, rate_max)  # eps_dot
-        row[5] = d
-        row[6] = d_rate
-        row[13] = los_rate
+            row[X_REL], row[Y_REL], row[PSI] = ox_rel, oy_rel, wrap(sth - oth)
+            row[T_DIST], row[O_T_DIST], row[X], row[Y] = t1, t0, ox, oy
+            row[HEADING] = wrap(oth)
+        row[EPS_DOT] = clip(turn[a, i] - los_rate, -rate_max, rate_max)
+        row[D] = d
+        row[D_RATE] = d_rate
+        row[LOS] = los_rate
         distance[a, i] = d
 
 
@@ -160,5 +172,5 @@ def _angles(
     for j in range(len(rows)):
         a = rows[j]
         for i in range(c):
-            obs[j, i, 0] = angles[0, j, i]
-            obs[j, i, 7] = wrap(heading[a, i] - angles[1, j, i]) if has_target else 0.0
+            obs[j, i, EPS] = angles[0, j, i]
+            obs[j, i, T_ANGLE] = wrap(heading[a, i] - angles[1, j, i]) if has_target else 0.0

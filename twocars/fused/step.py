@@ -202,7 +202,7 @@ def ends(playing: np.ndarray, outcome: np.ndarray, time_out: int) -> tuple[np.nd
 # ---- restarts ---------------------------------------------------------------------------
 @jit
 def restart(
-    which: np.ndarray, pose: np.ndarray, arena: np.ndarray, offset: np.ndarray,
+    which: np.ndarray, pose: np.ndarray, offset: np.ndarray,
     x: np.ndarray, y: np.ndarray, heading: np.ndarray, start: np.ndarray, turn: np.ndarray,
     alive: np.ndarray, steps: np.ndarray, captures: np.ndarray, reached: np.ndarray,
     capture_point: np.ndarray, restarted: np.ndarray, seen: np.ndarray, k: np.ndarray,
@@ -213,12 +213,12 @@ def restart(
     arena's) kept for pymunk's bodies, which get there with the next step (``move``).
     Checks first, and writes nothing unless every index is in range and once (``seen``: a
     zeroed scratch mask of the arenas, left zeroed) and every pose finite, inside the
-    ``arena`` (x0, y0, x1, y1) and with its heading in [-pi, pi]: returns whether it did
+    arena (``constants`` ``k``) and with its heading in [-pi, pi]: returns whether it did
     (else ``twocars.starts.validate_poses`` says why, or wraps the headings). The
     distances before the next step, to the opponent and the target, go into ``d0`` and
     ``t0`` (1v1 arenas: the opponent is the other car)."""
     n, c = x.shape
-    x0, y0, x1, y1 = arena[0], arena[1], arena[2], arena[3]
+    x0, y0, x1, y1 = k[11], k[12], k[13], k[14]  # the arena (CONSTANTS)
     ok = True
     m = 0
     for m in range(len(which)):
