@@ -103,7 +103,7 @@ def scenario_table(rows: list[dict[str, Any]], track: str, leave_out: str | None
 
 
 def section(folder: Path, figures: Path, readme_dir: Path) -> str:
-    """The results section's markdown (the figures copied into ``figures``)."""
+    """The results section's markdown (showing the figures as copied into ``figures``)."""
     records, meta = load(folder)
     rows = summarise_runs(records)
     scenarios = sorted({r["scenario"] for r in rows})
@@ -135,15 +135,19 @@ def section(folder: Path, figures: Path, readme_dir: Path) -> str:
                 scenario_table(rows, track, exploited),
                 "",
             ]
-    figures.mkdir(parents=True, exist_ok=True)
     for name in FIGURES:
-        source = folder / name
-        if source.exists():
-            target = figures / name
-            write_bytes_atomic(target, source.read_bytes())
-            path = Path(os.path.relpath(target, readme_dir)).as_posix()
+        if (folder / name).exists():
+            path = Path(os.path.relpath(figures / name, readme_dir)).as_posix()
             lines += [f"![{name}]({path})", ""]
     return "\n".join([*lines, END])
+
+
+def copy_figures(folder: Path, figures: Path) -> None:
+    """The suite's figures the section shows, copied into ``figures`` (atomically)."""
+    figures.mkdir(parents=True, exist_ok=True)
+    for name in FIGURES:
+        if (folder / name).exists():
+            write_bytes_atomic(figures / name, (folder / name).read_bytes())
 
 
 def replace_section(readme: str, text: str) -> str:
@@ -161,7 +165,9 @@ def main(argv: list[str] | None = None) -> str:
     parser.add_argument("--figures", type=Path, default=Path("docs/results"))
     args = parser.parse_args(argv)
     text = section(args.folder, args.figures, args.readme.parent)
-    write_bytes_atomic(args.readme, replace_section(args.readme.read_text(), text).encode())
+    updated = replace_section(args.readme.read_text(), text)  # no section: nothing copied
+    copy_figures(args.folder, args.figures)
+    write_bytes_atomic(args.readme, updated.encode())
     print(f"{args.readme}: results section from {args.folder}")
     return text
 
