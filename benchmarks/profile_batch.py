@@ -24,8 +24,6 @@ from twocars.malloc import keep_freed_memory
 COMMON_PARTS = {
     "pymunk (space.step and the records)": ("grid.py", "step"),
     "pymunk's contacts (arbiters out)": ("grid.py", "contacts"),
-    "rules: contacts, target, walls, settle": ("batch.py", "_resolve"),
-    "rules: decided games, time out": ("batch.py", "_end"),
     "restarts (reset_poses)": ("batch.py", "reset_poses"),
 }
 COMPILED_PARTS = {
@@ -35,9 +33,14 @@ COMPILED_PARTS = {
         "after_physics",
     ),
     "the observation's two arctangents (fused.bearings)": ("observe.py", "bearings"),
-    "terminated, truncated (fused.ends)": ("step.py", "ends"),
+    "the rules: contacts, ends, time out (fused.resolve, pymunk's contacts included)": (
+        "batch_fused.py",
+        "resolve",
+    ),
 }
 NUMPY_PARTS = {
+    "rules: contacts, target, walls, settle": ("batch.py", "_resolve"),
+    "rules: decided games, time out": ("batch.py", "_end"),
     "observation kernel": ("batch_numpy.py", "kernel"),
     "packing the observations (float32)": ("batch_numpy.py", "pack"),
     "half-turn series (kinematics)": ("series.py", "half_turn"),

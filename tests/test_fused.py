@@ -167,14 +167,20 @@ def test_the_kernels_cache_is_keyed_by_their_sources(monkeypatch, tmp_path):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     folder = numbers._cache_dir()
     assert folder is not None and folder.startswith(str(tmp_path / "twocars" / "numba"))
-    sources = tmp_path / "copy"
-    sources.mkdir()
-    for path in Path(numbers.__file__).parent.glob("*.py"):
+    package, sources = tmp_path / "copy", tmp_path / "copy" / "fused"
+    sources.mkdir(parents=True)
+    here = Path(numbers.__file__).parent
+    for path in here.glob("*.py"):
         (sources / path.name).write_bytes(path.read_bytes())
+    for name in ("outcomes.py", "observation.py"):  # their numbers are compiled in
+        (package / name).write_bytes((here.parent / name).read_bytes())
     monkeypatch.setattr(numbers, "__file__", str(sources / "numbers.py"))
     assert numbers._cache_dir() == folder  # the same sources, the same folder
     (sources / "observe.py").write_text((sources / "observe.py").read_text() + "\n# edited\n")
-    assert numbers._cache_dir() != folder
+    edited = numbers._cache_dir()
+    assert edited != folder
+    (package / "outcomes.py").write_text((package / "outcomes.py").read_text() + "\n# edited\n")
+    assert numbers._cache_dir() not in (folder, edited)
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "mine"))
     assert numbers._cache_dir() is None  # the user's own choice: numba's
 
@@ -234,3 +240,49 @@ def test_compiled_laws_refuse_what_they_would_read_past():
         np.array([100.0, 200.0]), np.full(2, 150.0), np.full(2, 0.3), 50.0, *cfg.target, cfg.arena
     )
     assert all(np.array_equal(a, b) for a, b in zip(one, both, strict=True))
+
+
+@pytest.mark.parametrize("kwargs", GAMES)
+def test_compiled_rules_settle_crafted_contacts_as_the_numpy_rules(kwargs, monkeypatch):
+    """``fused.resolve`` against ``twocars.rules`` (through the numpy step's ``_resolve`` and
+    ``_end``) on contacts random games rarely make: several evaders of an arena caught at
+    once, a capture, a target and a wall in one step, cars already out, time outs."""
+    cfg = twocars.make_config(**kwargs)
+    n, rng = 12, np.random.default_rng(11)
+    games = [BatchGame(cfg, n, compiled=c) for c in (False, True)]
+    c, n_p = games[0].n_cars, cfg.n_pursuers
+    evaders = np.array([a * c + i for a in range(n) for i in range(n_p, c)])
+    every = np.arange(n * c)
+    for trial in range(150):
+        playing = rng.random((n, c)) < 0.85
+        steps = rng.integers(cfg.max_cycles - 3, cfg.max_cycles + 1, n)
+        rewards = rng.normal(size=(n, c))
+        k = rng.integers(0, 3 * n)
+        pairs = np.stack([rng.choice(evaders, k), rng.choice(n_p, k)], axis=1)
+        pairs[:, 1] += pairs[:, 0] // c * c  # a pursuer of the evader's arena
+        on_target = np.sort(rng.choice(evaders, rng.integers(0, n), replace=False))
+        outside = np.sort(rng.choice(every, rng.integers(0, n), replace=False))
+        if cfg.target is None:
+            on_target = on_target[:0]
+        captures, reached = rng.integers(0, 2, (2, n))  # earlier tallies
+        results = []
+        for game in games:
+            game.alive[:], game.steps[:], game.turn[:] = playing, steps, 1.0
+            game._captures[:], game._reached[:], game.capture_point[:] = captures, reached, np.nan
+            monkeypatch.setattr(game.grid, "contacts", lambda pairs=pairs: pairs.copy())
+            r = rewards.copy()
+            if game.compiled:
+                outcome, out, terminated, truncated = game._fused.resolve(
+                    playing.copy(), r, outside, on_target, cfg.max_cycles
+                )
+            else:
+                outcome = np.zeros((n, c), dtype=np.int64)
+                out = game._resolve(playing.copy(), outcome, r, outside, on_target)
+                game._end(out, outcome, r, cfg.max_cycles)
+                terminated = playing & (outcome > 0) & (outcome != 4)
+                truncated = playing & (outcome == 4)
+            results.append([outcome, out, terminated, truncated, r, game.alive, game.turn,
+                            game._captures, game._reached, game.capture_point])  # fmt: skip
+        for a, b in zip(*results, strict=True):
+            np.testing.assert_array_equal(a, b, err_msg=f"trial {trial}")
+        assert not games[1]._fused.marked.any()  # the scratch mask left zeroed

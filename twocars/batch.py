@@ -257,20 +257,21 @@ class BatchGame:
                 batch_numpy.pair_distance(self, self.x, self.y),
                 batch_numpy.target_distance(self, self.x, self.y),
             )
+        limit = cfg.max_cycles if max_cycles is None else max_cycles
         if self._fused is not None:
             obs, d1, t1, rewards, outside, on_target = self._fused.advance(
                 steering, playing, obs_out
+            )
+            outcome, out, terminated, truncated = self._fused.resolve(
+                playing, rewards, outside, on_target, limit
             )
         else:
             values, rewards, outside, on_target = batch_numpy.advance(self, steering, playing)
             d1, t1 = values[_D], None if cfg.target is None else values[_TD]
             self.steps += rules.any_car(playing)  # (compiled: counted by fused.move)
-        outcome = np.zeros(self.x.shape, dtype=np.int64)
-        out = self._resolve(playing, outcome, rewards, outside, on_target)
-        self._end(out, outcome, rewards, max_cycles)
-        if self._fused is not None:
-            terminated, truncated = fused.ends(playing, outcome, TIME_OUT)
-        else:
+            outcome = np.zeros(self.x.shape, dtype=np.int64)
+            out = self._resolve(playing, outcome, rewards, outside, on_target)
+            self._end(out, outcome, rewards, limit)
             terminated = playing & (outcome > 0) & (outcome != TIME_OUT)
             truncated = playing & (outcome == TIME_OUT)
         if self.n_cars > 2:  # new opponents: observe them (the cars out no longer turn)
@@ -300,17 +301,15 @@ class BatchGame:
         a, i = divmod(flat, self.n_cars)
         raise ValueError(f"steering of arena {a}, {self.config.agents[i]} is not finite")
 
-    def _end(
-        self, out: np.ndarray, outcome: np.ndarray, rewards: np.ndarray, max_cycles: int | None
-    ) -> None:
+    def _end(self, out: np.ndarray, outcome: np.ndarray, rewards: np.ndarray, limit: int) -> None:
         """Games decided this step (no opponent left: only where a car went ``out``, flat
-        indices) and timed out: outcomes of the cars still in them, and the game over."""
+        indices) and timed out (``limit`` steps): outcomes of the cars still in them, and the
+        game over. (Compiled: ``twocars.fused.rules.resolve``.)"""
         if len(out):  # few arenas per step: work on their rows only
             hit = np.zeros(self.n, dtype=bool)
             hit[out // self.n_cars] = True
             rows = np.flatnonzero(hit)  # the arenas where a car went out, once each
             rules.decide(self.config, self.alive, rows, self._captures, self._reached, outcome)
-        limit = self.config.max_cycles if max_cycles is None else max_cycles
         rules.time_out(self.config, self.steps, limit, self.alive, outcome, rewards)
 
     def _resolve(

@@ -27,6 +27,7 @@ class Kernels:
         self.args = np.zeros((4, n, c))  # the arctangents' arguments
         self.scratch = np.zeros((2, n, c))  # observe's distances, when not kept
         self.seen = np.zeros(n, dtype=bool)  # restart's scratch mask
+        self.marked = np.zeros(n * c, dtype=bool)  # resolve's
         self.target = cfg.target is not None
         self.opp_speed = game._opp_speed[0].copy()  # per car of an arena
 
@@ -58,7 +59,25 @@ class Kernels:
         )  # fmt: skip
         fused.bearings(g._arenas, g.heading, target, obs, self.args)
         t = t1 if target else None
-        return obs, d1, t, rewards, outside[:n_out].copy(), on_target[:n_on].copy()
+        return obs, d1, t, rewards, outside[:n_out], on_target[:n_on]
+
+    def resolve(
+        self,
+        playing: np.ndarray,
+        rewards: np.ndarray,
+        outside: np.ndarray,
+        on_target: np.ndarray,
+        limit: int,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The step's contacts and ends by ``twocars.fused.rules.resolve`` (``BatchGame``'s
+        ``_resolve`` and ``_end`` by ``twocars.rules``): (outcome, the flat indices of the
+        cars put out, terminated, truncated)."""
+        g, cfg = self.game, self.game.config
+        return fused.resolve(
+            g.grid.contacts(), on_target, outside, playing, g.alive, g.turn, g.x, g.y,
+            g.steps, limit, g._captures, g._reached, g.capture_point, rewards, g.n_p,
+            cfg.capture_reward, cfg.loss_reward, cfg.target is None, self.marked,
+        )  # fmt: skip
 
     def observe(
         self, rows: np.ndarray, d: np.ndarray | None = None, t: np.ndarray | None = None

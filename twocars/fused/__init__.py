@@ -8,7 +8,8 @@ no temporaries and one call where numpy makes dozens (after pymunk's step has fi
 caches with its own data, each numpy call costs 2-3x its cost in a loop of its own,
 measured). Before the physics, ``move``: the arcs of Eqs 19-20 into pymunk's velocity
 records. After it, ``after_physics``: the mirrored integration, the observation packed
-straight into float32, the step rewards and the boundary tests. ``restart`` restarts
+straight into float32, the step rewards and the boundary tests; then ``resolve``: the
+rules (``twocars.rules``) on the step's contacts, the ends and time outs. ``restart`` restarts
 arenas; ``observe`` observes chosen ones. The kernels hold no GIL (``nogil``).
 
 The two arctangents of an observation (eps, the target's angle) are numpy's: its
@@ -32,7 +33,8 @@ from twocars.fused.numbers import (
     constants,
 )
 from twocars.fused.observe import bearings, observe
-from twocars.fused.step import after_physics, ends, move, restart
+from twocars.fused.rules import resolve
+from twocars.fused.step import after_physics, move, restart
 
 __all__ = [
     "AVAILABLE",
@@ -43,8 +45,8 @@ __all__ = [
     "bearings",
     "coefficients",
     "constants",
-    "ends",
     "move",
     "observe",
+    "resolve",
     "restart",
 ]

@@ -30,11 +30,17 @@ _INV_TAU = 1.0 / TAU
 def _cache_dir() -> str | None:
     """numba's cache for these kernels, in a folder named by their sources' hash: numba
     checks a cached function against its own file only, so a kernel whose inlined parts
-    changed in another file would load stale code (seen). None (numba's own place) when
+    changed in another file would load stale code (seen); the files of the numbers they
+    take as compile-time constants (the outcomes' codes, TAU) count too. None (numba's own place) when
     the user set ``NUMBA_CACHE_DIR`` or the folder cannot be written."""
     if os.environ.get("NUMBA_CACHE_DIR"):
         return None
-    sources = sorted(Path(__file__).parent.glob("*.py"))
+    here = Path(__file__).parent  # and the numbers they take as constants
+    sources = [
+        *sorted(here.glob("*.py")),
+        here.parent / "outcomes.py",
+        here.parent / "observation.py",
+    ]
     digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()[:16]
     home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     folder = Path(home) / "twocars" / "numba" / digest

@@ -1,5 +1,6 @@
 """A batched step compiled: the move before the physics, the pass after it (the mirrored
-integration, the observation, the rewards and boundary tests), the ends, the restarts."""
+integration, the observation, the rewards and boundary tests), the restarts (the rules
+after it: ``twocars.fused.rules``)."""
 
 from __future__ import annotations
 
@@ -183,20 +184,6 @@ def after_physics(
         d1, d0, t1, t0, has_target, playing, n_pursuers, k, x, y, body, offset, rewards,
         outside, on_target,
     )  # fmt: skip
-
-
-@jit
-def ends(playing: np.ndarray, outcome: np.ndarray, time_out: int) -> tuple[np.ndarray, np.ndarray]:
-    """(terminated, truncated) of the cars ``playing`` during the step: an outcome other
-    than ``time_out``, and ``time_out``."""
-    terminated = np.empty(playing.shape, dtype=np.bool_)
-    truncated = np.empty(playing.shape, dtype=np.bool_)
-    for a in range(playing.shape[0]):
-        for i in range(playing.shape[1]):
-            code = outcome[a, i]
-            terminated[a, i] = playing[a, i] and code > 0 and code != time_out
-            truncated[a, i] = playing[a, i] and code == time_out
-    return terminated, truncated
 
 
 # ---- restarts ---------------------------------------------------------------------------
