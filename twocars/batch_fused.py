@@ -4,7 +4,7 @@ numbers (tested bit for bit). ``BatchGame`` uses it where numba is installed."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -96,6 +96,18 @@ class Kernels:
         )  # fmt: skip
         fused.bearings(rows, g.heading, self.target, obs, args)
         return obs, d, t if self.target else None
+
+    def checked(self, pose: Any, which: Any, n: int) -> tuple[np.ndarray, np.ndarray] | None:
+        """``pose`` and ``which`` as arrays if restarts of arenas ``which`` (of ``n``) at
+        ``pose`` need no check or change more (``twocars.fused.poses_ok``); else None:
+        ``twocars.starts.validate_poses`` says why, or wraps the headings."""
+        which = np.asarray(which, dtype=np.intp)
+        pose = np.asarray(pose, dtype=np.float64)
+        if which.ndim != 1 or pose.shape != (len(which), self.game.n_cars, 3):
+            return None
+        if len(self.seen) < n:
+            self.seen = np.zeros(n, dtype=bool)
+        return (pose, which) if fused.poses_ok(which, pose, n, self.k, self.seen) else None
 
     def restart(self, pose: np.ndarray, which: np.ndarray) -> bool:
         """``BatchGame.reset_poses`` by ``twocars.fused.restart`` (1v1 games, poses that need

@@ -255,13 +255,14 @@ class ShardedBatchGame:
         self.reset_poses(*reset_request(self.config, self.n, starts, mask, rng))
 
     def reset_poses(self, pose: np.ndarray, which: np.ndarray) -> None:
-        """``BatchGame.reset_poses`` (checked here), applied by each shard at its next step
-        or observation."""
+        """``BatchGame.reset_poses`` (checked here: compiled where numba is), applied by
+        each shard at its next step or observation."""
         self._check_open()
-        which, pose = validate_poses(self.config, pose, which, self.n)
-        self._a["pose"][which] = pose
-        self._a["restart"][which] = True
-        self._a["over"][which] = False
+        kernels = self._own.game._fused
+        fine = kernels.checked(pose, which, self.n) if kernels is not None else None
+        pose, which = fine or validate_poses(self.config, pose, which, self.n)[::-1]
+        a = self._a
+        a["pose"][which], a["restart"][which], a["over"][which] = pose, True, False
 
     def step(self, steering: np.ndarray, max_cycles: int | None = None):
         """``BatchGame.step`` of every shard at once. Returns fresh arrays."""

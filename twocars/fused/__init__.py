@@ -34,7 +34,7 @@ from twocars.fused.numbers import (
 )
 from twocars.fused.observe import bearings, observe
 from twocars.fused.rules import resolve
-from twocars.fused.step import after_physics, move, restart
+from twocars.fused.step import after_physics, move, poses_ok, restart
 
 __all__ = [
     "AVAILABLE",
@@ -47,6 +47,7 @@ __all__ = [
     "constants",
     "move",
     "observe",
+    "poses_ok",
     "resolve",
     "restart",
 ]

@@ -188,6 +188,34 @@ def after_physics(
 
 # ---- restarts ---------------------------------------------------------------------------
 @jit
+def poses_ok(which: np.ndarray, pose: np.ndarray, n: int, k: np.ndarray, seen: np.ndarray) -> bool:
+    """Whether restarts of arenas ``which`` (of ``n``) at ``pose`` (len(which), cars, 3: x,
+    y, heading in the arena's frame) need nothing more: every index in range and once
+    (``seen``: a zeroed scratch mask of the arenas, left zeroed), every pose finite, inside
+    the arena (``constants`` ``k``) and with its heading in [-pi, pi]. Else
+    ``twocars.starts.validate_poses`` says why, or wraps the headings."""
+    x0, y0, x1, y1 = k[11], k[12], k[13], k[14]  # the arena (CONSTANTS)
+    ok = True
+    m = 0
+    for m in range(len(which)):
+        a = which[m]
+        if a < 0 or a >= n or seen[a]:
+            ok = False
+            break
+        seen[a] = True
+        for i in range(pose.shape[1]):
+            px, py, h = pose[m, i, 0], pose[m, i, 1], pose[m, i, 2]
+            if not (x0 < px < x1 and y0 < py < y1 and np.isfinite(h) and abs(h) <= math.pi):
+                ok = False
+        if not ok:
+            break
+    for j in range(m + 1 if len(which) else 0):  # the scratch mask zeroed again
+        if 0 <= which[j] < n:
+            seen[which[j]] = False
+    return ok
+
+
+@jit
 def restart(
     which: np.ndarray, pose: np.ndarray, offset: np.ndarray,
     x: np.ndarray, y: np.ndarray, heading: np.ndarray, start: np.ndarray, turn: np.ndarray,
@@ -198,32 +226,11 @@ def restart(
     """Restart arenas ``which`` with the cars at ``pose`` (k, cars, 3: x, y, heading in the
     arena's frame): their state reset, their starts in the space's frame (``offset``: each
     arena's) kept for pymunk's bodies, which get there with the next step (``move``).
-    Checks first, and writes nothing unless every index is in range and once (``seen``: a
-    zeroed scratch mask of the arenas, left zeroed) and every pose finite, inside the
-    arena (``constants`` ``k``) and with its heading in [-pi, pi]: returns whether it did
-    (else ``twocars.starts.validate_poses`` says why, or wraps the headings). The
-    distances before the next step, to the opponent and the target, go into ``d0`` and
-    ``t0`` (1v1 arenas: the opponent is the other car)."""
+    Writes nothing unless ``poses_ok``: returns whether it did. The distances before the
+    next step, to the opponent and the target, go into ``d0`` and ``t0`` (1v1 arenas: the
+    opponent is the other car)."""
     n, c = x.shape
-    x0, y0, x1, y1 = k[11], k[12], k[13], k[14]  # the arena (CONSTANTS)
-    ok = True
-    m = 0
-    for m in range(len(which)):
-        a = which[m]
-        if a < 0 or a >= n or seen[a]:
-            ok = False
-            break
-        seen[a] = True
-        for i in range(c):
-            px, py, h = pose[m, i, 0], pose[m, i, 1], pose[m, i, 2]
-            if not (x0 < px < x1 and y0 < py < y1 and np.isfinite(h) and abs(h) <= math.pi):
-                ok = False
-        if not ok:
-            break
-    for j in range(m + 1 if len(which) else 0):  # the scratch mask zeroed again
-        if 0 <= which[j] < n:
-            seen[which[j]] = False
-    if not ok:
+    if not poses_ok(which, pose, n, k, seen):
         return False
     for m in range(len(which)):
         a = which[m]
