@@ -1,5 +1,7 @@
 """A less exploitable pursuer: PPO trained against a growing population of best responses
-(PSRO-style), its exploitability measured round by round (``benchmarks.exploit``).
+(PSRO-style: PPO evaders and planners, the planners' plans followed on batched arenas,
+``benchmarks.plan_follower``), its exploitability measured round by round beside
+proportional navigation's on the same starts (``benchmarks.exploit``).
 
     python -m benchmarks.exploit --population 3 [--ppo-steps 1000000] [--n-eval 300]
 """
@@ -14,10 +16,12 @@ from agents.registry import make_agent
 from agents.training import draw_starts
 from baselines.ppo import PPOAgent
 from benchmarks.exploit import capturable_filter, rates, train_evader
+from benchmarks.plan_follower import PlanFollower
 from benchmarks.search_evader import SearchBudget, SearchEvader
 from twocars.config import make_config
 from twocars.io import write_json_atomic
 from twocars.policies import Policy, default_evader
+from twocars.starts import Start
 
 PPO_PURSUER: dict[str, Any] = {**dict(PPOAgent.converged.hyperparameters), "steps_per_game": 1}
 """The population-trained pursuer: the converged track's PPO (``baselines.ppo``)."""
@@ -32,23 +36,43 @@ def population(
     ppo_steps: int = 1_000_000,
     n_eval: int = 300,
     search: SearchBudget | None = None,
+    n_plan: int = 512,
+    reference: str = "pn",
 ) -> dict[str, Any]:
     """A pursuer trained against a growing population of best responses (PSRO-style): round
     0 trains a PPO pursuer (the converged track's settings, ``first_steps``) against the
-    scripted evader; each round then fits a best response
-    (PPO, ``PPO_EVADER``) to the current pursuer, adds it to the pool and trains the pursuer
-    ``pursuer_steps`` more env-steps against the pool (each member in turn, an equal share).
-    Reports, round by round, the pursuer's capture rate on held-out capturable starts against
-    the scripted evader and against the round's best response: the stronger of the PPO one
-    and the planning one (``benchmarks.search_evader``, searched on those starts; it joins
-    no pool: its plans are per start); writes ``population.json``."""
+    scripted evader; each round then fits two best responses to the current pursuer -- PPO
+    (``PPO_EVADER``) and the planner (``benchmarks.search_evader``), searched on ``n_plan``
+    training starts of its own and followed on batched arenas (``PlanFollower``) -- adds
+    both to the pool and trains the pursuer ``pursuer_steps`` more env-steps against the
+    pool (each member in turn, an equal share; a planner's share from its planned starts).
+    Reports, round by round, the pursuer's capture rate on held-out capturable starts (never
+    planned on or trained from) against the scripted evader and against the round's best
+    response (the stronger of a PPO one and a planner searched on those starts), beside
+    ``reference``'s (a fixed law) against its own planner on the same starts; writes
+    ``population.json`` (after every round) and the pursuer."""
     config = make_config()
     accept = capturable_filter()
     held_out = draw_starts(config, n_eval, 7_000_000, accept)
+    planned = draw_starts(config, n_plan, 8_000_000 + seed, accept)  # the pool's planners'
+    scripted = default_evader(config)
+    law = make_agent(reference, config)
+    reference_planner = SearchEvader(config, law, scripted, search, seed=seed)
+    reference_planner.plan(held_out)
+    reference_rates = {
+        "scripted": rates(config, law, scripted, held_out)["capture_rate"],
+        "best_response": rates(config, law, reference_planner, held_out)["capture_rate"],
+    }
+    print(f"{reference}: capture {reference_rates['scripted']:.3f} against the scripted "
+          f"evader, {reference_rates['best_response']:.3f} against its planner")  # fmt: skip
+    result = {"seed": seed, "pursuer_steps": pursuer_steps, "ppo_steps": ppo_steps,
+              "n_eval": n_eval, "n_plan": n_plan,
+              "reference": {"pursuer": reference, **reference_rates}}  # fmt: skip
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
     pursuer = make_agent("ppo", config, **PPO_PURSUER)
     pursuer.seed(seed)
-    scripted = default_evader(config)
-    pool: list[Policy] = [scripted]
+    pool: list[tuple[Policy, list[Start]]] = [(scripted, [])]
     rows = []
     pursuer.train(first_steps, {"evader_0": scripted})
     for k in range(rounds + 1):
@@ -67,15 +91,16 @@ def population(
         )  # fmt: skip
         print(f"round {k}: capture {against:.3f} against the scripted evader, {found:.3f} "
               f"against its best response (ppo {by['ppo']:.3f}, search {by['search']:.3f})")  # fmt: skip
+        write_json_atomic(folder / "population.json", {**result, "rounds": rows})  # so far
         if k == rounds:
             break
-        pool.append(evader)
+        follower = SearchEvader(config, pursuer, scripted, search, seed=seed + 100 * k + 1)
+        follower.plan(planned)  # a planner of its own, on the pool's starts
+        pool += [(evader, []), (PlanFollower(follower), planned)]
         share = max(1, pursuer_steps // len(pool))
-        for member in pool:
-            pursuer.train(share, {"evader_0": member})
-    result = {"rounds": rows, "seed": seed, "pursuer_steps": pursuer_steps,
-              "ppo_steps": ppo_steps, "n_eval": n_eval}  # fmt: skip
-    Path(out).mkdir(parents=True, exist_ok=True)
-    write_json_atomic(Path(out) / "population.json", result)
-    pursuer.save(Path(out) / "population_pursuer.npz")
-    return result
+        for member, starts in pool:  # a planner's games from its planned starts only
+            cycle = starts * (share // len(starts) + 1) if starts else []
+            pursuer.train(share, {"evader_0": member}, starts=cycle)
+    write_json_atomic(folder / "population.json", {**result, "rounds": rows})
+    pursuer.save(folder / "population_pursuer.npz")
+    return {**result, "rounds": rows}

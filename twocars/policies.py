@@ -115,12 +115,21 @@ def default_evader(config: GameConfig) -> Policy:
     return seek_target(config) if config.target is not None else flee(config)
 
 
-def steer_many(policies: Any, obs: np.ndarray, alive: np.ndarray | None = None) -> np.ndarray:
+def steer_many(
+    policies: Any, obs: np.ndarray, alive: np.ndarray | None = None, steps: np.ndarray | None = None
+) -> np.ndarray:
     """Steering of every car (of the ``alive`` mask) from per-car policies (a list, one per
-    car): a policy's ``batch(rows)`` when it has one, else row by row; 0 for the others."""
+    car): a policy's ``batch(rows)`` when it has one, else row by row; 0 for the others.
+    ``steps``: each game's step count (the games along the first axis), for a policy that
+    reads the game's clock, ``batch_clocked(rows' observations, rows, their steps)`` (a plan
+    followed step by step: ``benchmarks.plan_follower``)."""
     out = np.zeros(obs.shape[:2])
     for i, policy in enumerate(policies):
         rows = np.arange(obs.shape[0]) if alive is None else np.flatnonzero(alive[:, i])
+        if steps is not None and hasattr(policy, "batch_clocked"):
+            if len(rows):
+                out[rows, i] = policy.batch_clocked(obs[rows, i], rows, steps[rows])
+            continue
         if hasattr(policy, "batch"):  # a law with an array version (twocars.policies)
             if len(rows):
                 out[rows, i] = policy.batch(obs[rows, i])

@@ -87,7 +87,9 @@ class BatchedVecEnv(VecEnv):
         game, car = self.game, self._car
         rest = self._rest
         steering = np.zeros((self.num_envs, game.n_cars))
-        steering[:, rest] = steer_many(self._laws, self._obs[:, rest], game.alive[:, rest])
+        steering[:, rest] = steer_many(
+            self._laws, self._obs[:, rest], game.alive[:, rest], game.steps
+        )
         steering[:, car] = self._actions
         obs, rewards, terminated, truncated, outcome = game.step(steering)
         done = terminated[:, car] | truncated[:, car]
