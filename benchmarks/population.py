@@ -3,11 +3,17 @@
 ``benchmarks.plan_follower``), its exploitability measured round by round beside
 proportional navigation's on the same starts (``benchmarks.exploit``).
 
-    python -m benchmarks.exploit --population 3 [--ppo-steps 1000000] [--n-eval 300]
+    python -m benchmarks.exploit --population 3 [--seeds 0,1,2] [--ppo-steps 1000000] [--n-eval 300]
+
+Each seed writes ``<out>/seed<k>/population.json``; ``summarise(out)`` (run after each seed,
+so seeds run as separate processes into one folder merge) writes ``<out>/summary.json``:
+per round, the population pursuer's capture rate against its best response over the seeds
+found, beside the reference's against its own, each with a BCa interval over the seeds.
 """
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Any
@@ -18,6 +24,7 @@ from baselines.ppo import PPOAgent
 from benchmarks.exploit import capturable_filter, rates, train_evader
 from benchmarks.plan_follower import PlanFollower
 from benchmarks.search_evader import SearchBudget, SearchEvader
+from benchmarks.stats import aggregate
 from twocars.config import make_config
 from twocars.io import write_json_atomic
 from twocars.policies import Policy, default_evader
@@ -104,3 +111,38 @@ def population(
     write_json_atomic(folder / "population.json", {**result, "rounds": rows})
     pursuer.save(folder / "population_pursuer.npz")
     return {**result, "rounds": rows}
+
+
+def summarise(out: str | Path) -> dict[str, Any]:
+    """Every ``seed<k>/population.json`` under ``out``, merged: per round, the capture rates
+    against the scripted evader and against the best response, the exploitability, and the
+    reference's against its own best response, each over the seeds (``aggregate``: mean, 95%
+    BCa interval, per-seed values); writes ``summary.json``. Seeds run with other settings
+    are refused."""
+    found = sorted(Path(out).glob("seed*/population.json"))
+    results = [json.loads(p.read_text()) for p in found]
+    if not results:
+        raise FileNotFoundError(f"no seed*/population.json under {out}")
+    keys = ("pursuer_steps", "ppo_steps", "n_eval", "n_plan")
+    settings = {tuple(r[k] for k in keys) for r in results}
+    if len(settings) > 1:
+        raise ValueError(f"the seeds under {out} ran with different settings {keys}: {settings}")
+    rounds = min(len(r["rounds"]) for r in results)
+    per_round = [
+        {"round": k, **{
+            key: aggregate([r["rounds"][k][key] for r in results])
+            for key in ("scripted", "best_response", "exploitability")
+        }}
+        for k in range(rounds)
+    ]  # fmt: skip
+    reference = {
+        key: aggregate([r["reference"][key] for r in results])
+        for key in ("scripted", "best_response")
+    }
+    summary = {
+        "seeds": [r["seed"] for r in results], "reference": results[0]["reference"]["pursuer"],
+        "reference_rates": reference, "rounds": per_round,
+        **{k: results[0][k] for k in keys},
+    }  # fmt: skip
+    write_json_atomic(Path(out) / "summary.json", summary)
+    return summary
