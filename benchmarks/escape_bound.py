@@ -11,7 +11,7 @@ pursuer's capture rate against its best response (strictly: on the pursuers the 
 models; a pursuer driving other paths is not covered). The plans tried are those the planner
 found against the given pursuers; more plans can only lower the bound.
 
-    python -m benchmarks.escape_bound --pursuers pn,pure_pursuit --n-eval 300
+    python -m benchmarks.escape_bound --pursuers pn,pure_pursuit,results/pop/seed0/population_pursuer.npz
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from agents.base import Agent
 from agents.registry import make_agent
 from agents.training import draw_starts
 from baselines.optimal import intercept
@@ -94,8 +95,8 @@ def bound(
     scripted = default_evader(config)
     free = np.zeros(n_eval, dtype=bool)
     rows = {}
-    for name in pursuers:
-        pursuer = make_agent(name, config)
+    for name in pursuers:  # a fixed law, a learner's name, or a saved agent (.npz)
+        pursuer = Agent.load(name) if name.endswith(".npz") else make_agent(name, config)
         planner = SearchEvader(config, pursuer, scripted, search, seed=seed)
         planner.plan(held_out)
         found = escapes(config, held_out, planner.plans, planner.horizon)
