@@ -100,16 +100,19 @@ def vmas_steps_per_second(n: int, steps: int) -> float | None:
 
 
 SCALING_SIZES = (1, 4, 16, 64, 256, 1024, 4096, 16384)
+SCALING_ENV_STEPS = 200_000
+"""Env-steps per run and size of the scaling plot (at least 50 steps, at most 2000)."""
 """The numbers of arenas of ``--scaling``."""
 
 
 def scaling(repeats: int, workers: int, sizes: tuple[int, ...] = SCALING_SIZES) -> dict[str, Any]:
     """Env-steps per second against the number of arenas: the batched arenas on one core
     (and on ``workers`` processes if > 1) and VMAS's ``simple_tag`` on one thread, each the
-    median of ``repeats`` runs of about 200k env-steps (at least 50 steps) per size."""
+    median of ``repeats`` runs of about ``SCALING_ENV_STEPS`` env-steps (at least 50 steps,
+    at most 2000) per size."""
     rows = []
     for n in sizes:
-        steps = max(50, min(2000, 200_000 // n))
+        steps = max(50, min(2000, SCALING_ENV_STEPS // n))
         row: dict[str, Any] = {"arenas": n, "steps": steps}
         row["batched"] = statistics.median(
             batched_steps_per_second(n, steps, seed=r)[0] for r in range(repeats)

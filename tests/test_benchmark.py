@@ -276,9 +276,10 @@ def test_perf_benchmark_measures_both_envs(tmp_path):
 
 
 def test_perf_scaling_plot(tmp_path, monkeypatch):
-    from benchmarks import perf
+    from benchmarks import perf, perf_batched
 
     monkeypatch.setattr(perf, "SCALING_SIZES", (1, 8))
+    monkeypatch.setattr(perf_batched, "SCALING_ENV_STEPS", 100)  # VMAS's steps are slow
     png = tmp_path / "scaling.png"
     result = perf.main(
         ["--steps", "200", "--repeats", "1", "--workers", "2", "--scaling", str(png)]
