@@ -51,8 +51,9 @@ def plan_path(
     xs, ys = [x], [y]
     for k in range(config.max_cycles):
         steer = float(np.float32(plan[min(k // seg_len, len(plan) - 1)]))
-        vx, vy = arc_velocity(v, w_max * min(max(steer, -1.0), 1.0), th, dt)
-        x, y, th = x + vx * dt, y + vy * dt, th + w_max * min(max(steer, -1.0), 1.0) * dt
+        w = w_max * min(max(steer, -1.0), 1.0)  # Eqs 19-20
+        vx, vy = arc_velocity(v, w, th, dt)  # as evader_path (baselines.optimal) integrates
+        x, y, th = x + vx * dt, y + vy * dt, th + w * dt
         xs.append(x)
         ys.append(y)
         if not (x0 <= x <= x1 and y0 <= y <= y1):

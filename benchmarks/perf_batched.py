@@ -100,9 +100,9 @@ def vmas_steps_per_second(n: int, steps: int) -> float | None:
 
 
 SCALING_SIZES = (1, 4, 16, 64, 256, 1024, 4096, 16384)
+"""The numbers of arenas of ``--scaling``."""
 SCALING_ENV_STEPS = 200_000
 """Env-steps per run and size of the scaling plot (at least 50 steps, at most 2000)."""
-"""The numbers of arenas of ``--scaling``."""
 
 
 def scaling(repeats: int, workers: int, sizes: tuple[int, ...] = SCALING_SIZES) -> dict[str, Any]:

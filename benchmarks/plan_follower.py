@@ -16,31 +16,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks.search_evader import _ANGLES, _KEY, MATCH_TOLERANCE, SearchEvader
-from twocars.observation import wrap
+from benchmarks.search_evader import KEY, SearchEvader
 from twocars.policies import steer_many
 
 
 class PlanFollower:
-    """``planner``'s plans (those searched so far) as a batched, clocked evader law."""
+    """``planner``'s plans (those searched so far) as a batched, clocked evader law; its
+    starts recognised by ``SearchEvader.match``."""
 
     def __init__(self, planner: SearchEvader) -> None:
-        self.keys, self.plans = planner.keys.copy(), planner.plans.copy()
-        self.scripted = planner.scripted
-        self.horizon, self.segments = planner.horizon, planner.budget.segments
-        self.seg_len = -(-self.horizon // self.segments)
-        self.own_game = np.isnan(self.plans).any(axis=1)  # the scripted evader's
+        self.planner = planner
         self._plan_of = np.zeros(0, dtype=np.intp)  # each arena's plan (-1: none)
-
-    def match(self, obs: np.ndarray) -> np.ndarray:
-        """The plan of each first observation (rows of ``obs``): its start's, -1 for none."""
-        if not len(self.keys):
-            return np.full(len(obs), -1, dtype=np.intp)
-        diff = np.abs(obs[:, None, _KEY].astype(np.float64) - self.keys[None])
-        diff[..., _ANGLES] = np.abs(wrap(diff[..., _ANGLES]))
-        gap = diff.max(axis=2)
-        best = gap.argmin(axis=1)
-        return np.where(gap[np.arange(len(obs)), best] <= MATCH_TOLERANCE, best, -1)
 
     def batch_clocked(self, obs: np.ndarray, rows: np.ndarray, steps: np.ndarray) -> np.ndarray:
         """The steering of arenas ``rows`` (their evader's observations ``obs``, their games'
@@ -51,16 +37,17 @@ class PlanFollower:
             self._plan_of = grown
         first = steps == 0
         if first.any():
-            self._plan_of[rows[first]] = self.match(obs[first])
-        plan = self._plan_of[rows]
-        planned = (plan >= 0) & (steps < self.horizon)
-        planned[planned] = ~self.own_game[plan[planned]]
+            self._plan_of[rows[first]] = self.planner.match(obs[first][:, KEY])
+        plan, planner = self._plan_of[rows], self.planner
+        planned = (plan >= 0) & (steps < planner.horizon)
+        planned[planned] = ~np.isnan(planner.plans[plan[planned]]).any(axis=1)  # its own game
         out = np.zeros(len(rows))
         if planned.any():
-            segment = np.minimum(steps[planned] // self.seg_len, self.segments - 1)
-            out[planned] = self.plans[plan[planned], segment]
+            last = planner.budget.segments - 1
+            segment = np.minimum(steps[planned] // planner.segment_steps, last)
+            out[planned] = planner.plans[plan[planned], segment]
         if not planned.all():
-            out[~planned] = steer_many([self.scripted], obs[~planned][:, None])[:, 0]
+            out[~planned] = steer_many([planner.scripted], obs[~planned][:, None])[:, 0]
         return out
 
     def __call__(self, obs: np.ndarray) -> float:

@@ -50,7 +50,7 @@ from twocars.outcomes import CAPTURED, LEFT, OPPONENTS_OUT, REACHED, TIME_OUT
 from twocars.policies import Policy, steer_many
 from twocars.starts import Start, start_poses
 
-_KEY = index("x", "y", "heading", "x_rel", "y_rel", "psi")
+KEY = index("x", "y", "heading", "x_rel", "y_rel", "psi")
 """The entries of the first observation that identify a start (own pose, the pursuer's)."""
 _ANGLES = np.array([False, False, True, False, False, True])
 _TD = int(index("target_distance")[0])
@@ -190,10 +190,10 @@ def ready(evader: Policy, starts: Sequence[Start]) -> Policy:
 
 
 def first_keys(config: GameConfig, starts: Sequence[Start]) -> np.ndarray:
-    """The evader's first observation entries that identify each start (``_KEY``)."""
+    """The evader's first observation entries that identify each start (``KEY``)."""
     game = BatchGame(config, len(starts))
     game.reset(list(starts))
-    return game.observe()[:, config.agents.index("evader_0")][:, _KEY].astype(np.float64)
+    return game.observe()[:, config.agents.index("evader_0")][:, KEY].astype(np.float64)
 
 
 def cem_plans(
@@ -272,7 +272,7 @@ class SearchEvader(Agent):
         self.horizon = self.budget.horizon or config.max_cycles
         self.rng = np.random.default_rng(seed)
         self.strict = strict
-        self.keys = np.zeros((0, len(_KEY)))
+        self.keys = np.zeros((0, len(KEY)))
         self.plans = np.zeros((0, self.budget.segments))
         self.scores = np.zeros(0)
         self.search_s = 0.0
@@ -282,7 +282,7 @@ class SearchEvader(Agent):
         """Search the plans of ``starts`` not planned yet; returns the seconds it took."""
         t0 = time.perf_counter()
         starts = list(starts)
-        keys = first_keys(self.config, starts) if starts else np.zeros((0, len(_KEY)))
+        keys = first_keys(self.config, starts) if starts else np.zeros((0, len(KEY)))
         new = [i for i, key in enumerate(keys) if self._find(key) is None]
         fresh = list({tuple(keys[i]): i for i in new}.values())  # a start once
         if fresh:
@@ -299,13 +299,19 @@ class SearchEvader(Agent):
 
     def _find(self, key: np.ndarray) -> int | None:
         """The planned start whose first observation is ``key`` (None: none)."""
+        row = int(self.match(key[None])[0])
+        return None if row < 0 else row
+
+    def match(self, keys: np.ndarray) -> np.ndarray:
+        """The planned start of each of ``keys`` (rows of first-observation entries
+        ``KEY``): its index in ``plans``, -1 for none within ``MATCH_TOLERANCE``."""
         if not len(self.keys):
-            return None
-        diff = np.abs(self.keys - key)
-        diff[:, _ANGLES] = np.abs(wrap(diff[:, _ANGLES]))
-        gap = diff.max(axis=1)
-        best = int(np.argmin(gap))
-        return best if gap[best] <= MATCH_TOLERANCE else None
+            return np.full(len(keys), -1, dtype=np.intp)
+        diff = np.abs(np.asarray(keys, dtype=np.float64)[:, None] - self.keys[None])
+        diff[..., _ANGLES] = np.abs(wrap(diff[..., _ANGLES]))
+        gap = diff.max(axis=2)
+        best = gap.argmin(axis=1)
+        return np.where(gap[np.arange(len(keys)), best] <= MATCH_TOLERANCE, best, -1)
 
     def begin_game(self) -> None:
         self._row: int | None = None
@@ -314,11 +320,11 @@ class SearchEvader(Agent):
 
     def act(self, obs: np.ndarray, explore: bool = False) -> float:
         if self._k == 0:
-            row = self._find(np.asarray(obs, dtype=np.float64)[_KEY])
+            row = self._find(np.asarray(obs, dtype=np.float64)[KEY])
             if row is None and self.strict:
                 raise KeyError(
                     "the search evader has no plan for this start (its first observation "
-                    f"{np.asarray(obs)[_KEY].tolist()}): call plan(starts) first"
+                    f"{np.asarray(obs)[KEY].tolist()}): call plan(starts) first"
                 )
             self._row = row
             self._scripted = row is None or bool(np.isnan(self.plans[row]).any())
@@ -326,8 +332,12 @@ class SearchEvader(Agent):
         if self._scripted or k >= self.horizon:
             return float(self.scripted(obs))
         assert self._row is not None
-        seg_len = -(-self.horizon // self.budget.segments)
-        return float(self.plans[self._row, min(k // seg_len, self.budget.segments - 1)])
+        return float(self.plans[self._row, min(k // self.segment_steps, self.budget.segments - 1)])
+
+    @property
+    def segment_steps(self) -> int:
+        """Steps of each of a plan's segments (the last may be shorter)."""
+        return -(-self.horizon // self.budget.segments)
 
     def agreement(self, starts: Sequence[Start], games: Sequence[Any]) -> float:
         """The fraction of ``games`` (``benchmarks.evaluate`` records, one per start of

@@ -98,8 +98,9 @@ class Kernels:
         return obs, d, t if self.target else None
 
     def checked(self, pose: Any, which: Any, n: int) -> tuple[np.ndarray, np.ndarray] | None:
-        """``pose`` and ``which`` as arrays if restarts of arenas ``which`` (of ``n``) at
-        ``pose`` need no check or change more (``twocars.fused.poses_ok``); else None:
+        """``which`` and ``pose`` as arrays (``validate_poses``' order) if restarts of arenas
+        ``which`` (of ``n``: a sharded game's, so the scratch mask may grow) at ``pose`` need
+        no check or change more (``twocars.fused.poses_ok``); else None:
         ``twocars.starts.validate_poses`` says why, or wraps the headings."""
         which = np.asarray(which, dtype=np.intp)
         pose = np.asarray(pose, dtype=np.float64)
@@ -107,7 +108,7 @@ class Kernels:
             return None
         if len(self.seen) < n:
             self.seen = np.zeros(n, dtype=bool)
-        return (pose, which) if fused.poses_ok(which, pose, n, self.k, self.seen) else None
+        return (which, pose) if fused.poses_ok(which, pose, n, self.k, self.seen) else None
 
     def restart(self, pose: np.ndarray, which: np.ndarray) -> bool:
         """``BatchGame.reset_poses`` by ``twocars.fused.restart`` (1v1 games, poses that need

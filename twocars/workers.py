@@ -260,7 +260,7 @@ class ShardedBatchGame:
         self._check_open()
         kernels = self._own.game._fused
         fine = kernels.checked(pose, which, self.n) if kernels is not None else None
-        pose, which = fine or validate_poses(self.config, pose, which, self.n)[::-1]
+        which, pose = fine or validate_poses(self.config, pose, which, self.n)
         a = self._a
         a["pose"][which], a["restart"][which], a["over"][which] = pose, True, False
 
