@@ -85,12 +85,23 @@ SUITES: dict[str, Suite | None] = {
 
 
 def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
-    """The runs of a suite, and the skipped combinations with the reason. The converged
-    track's runs come first (the longest: a pool of workers then ends with short runs)."""
-    runs: dict[str, list[RunSpec]] = {track: [] for track in TRACKS}
+    """The runs of a suite, and the skipped combinations with the reason. The runs go
+    scenario by scenario -- the headline game first, the exploited one (the longest runs)
+    last -- so a suite run across sessions (``--resume``) finishes whole scenarios, seeds
+    and tracks as it goes; within a scenario the converged track's runs come first (the
+    longest: a pool of workers then ends with short runs)."""
+    by_scenario: list[dict[str, list[RunSpec]]] = []
     skipped: list[str] = []
-    for scenario_name in suite.scenarios or available_scenarios():
+    names = list(suite.scenarios or available_scenarios())
+
+    def rank(name: str) -> int:  # sorted is stable: the given order within a rank
+        scenario = get_scenario(name)
+        return 0 if scenario.headline else 2 if scenario.exploited else 1
+
+    for scenario_name in sorted(names, key=rank):
         scenario = get_scenario(scenario_name)
+        runs: dict[str, list[RunSpec]] = {track: [] for track in TRACKS}
+        by_scenario.append(runs)
         agents = suite.agents or benchmarked(scenario.role)
         for track, agent in product(suite.tracks, agents):
             if track == "converged" and not (suite.converged_everywhere or scenario.headline):
@@ -120,7 +131,7 @@ def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
                 if fixed and seed != suite.seeds[0]:
                     continue  # a fixed law against a fixed law: every seed gives the same record
                 runs[track].append(_spec(suite, agent, scenario_name, seed, track, cache))
-    return runs["converged"] + runs["paper"], skipped
+    return [spec for runs in by_scenario for spec in runs["converged"] + runs["paper"]], skipped
 
 
 def _spec(suite: Suite, agent: str, scenario: str, seed: int, track: str, cache: str) -> RunSpec:

@@ -151,6 +151,12 @@ def test_the_suites_plan_both_tracks():
     full, _ = plan(SUITES["full"], "")
     assert {s.scenario for s in full if s.track == "converged"} > {"paper_1v1", "classic_1v1"}
     assert len({s.seed for s in full}) == 10 and set(SUITES["full"].tracks) == set(TRACKS)
+    order = [s.scenario for s in full]  # scenario by scenario: each one's runs together
+    blocks = [name for k, name in enumerate(order) if k == 0 or order[k - 1] != name]
+    assert len(blocks) == len(set(blocks)) and blocks[0] == "paper_1v1"
+    assert blocks[-1] == "best_response"  # the exploited game, the longest runs, last
+    first = [s.track for s in full if s.scenario == "classic_1v1"]
+    assert first == sorted(first)  # "converged" before "paper" within a scenario
     quick, _ = plan(SUITES["quick"], "")
     assert {s.track for s in quick} == {"paper"}
 
