@@ -123,6 +123,12 @@ def parse(argv: list[str] | None, description: str | None = None) -> argparse.Na
         "--address", help="Ray cluster address (default: RAY_ADDRESS or a local Ray)"
     )
     parser.add_argument("--list", action="store_true", help="print the planned runs and exit")
+    parser.add_argument(
+        "--report",
+        action="store_true",
+        help="write --out's report from its finished runs, running none (a suite part run: "
+        "the report says how many of its plan's runs it holds)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = parser.parse_args(argv)
     if args.suite not in SUITES:
@@ -143,6 +149,11 @@ def parse(argv: list[str] | None, description: str | None = None) -> argparse.Na
         parser, "--scenarios", args.scenarios, available_scenarios(), "scenario", get_scenario
     )
     adhoc = is_adhoc(args)
+    if args.report and (not args.out or args.suite == "paper" or adhoc or args.resume):
+        parser.error(
+            "--report writes the report of the suite that wrote a folder: --out FOLDER "
+            "--report alone (the folder's plan gives the rest)"
+        )
     if args.suite != "paper" and args.resume and adhoc and not args.out:
         parser.error(
             "--resume of an ad-hoc run needs the folder it wrote: --out FOLDER --resume "

@@ -111,10 +111,19 @@ def section(folder: Path, figures: Path, readme_dir: Path) -> str:
     exploited = next((s for s in scenarios if get_scenario(s).exploited), None)
     seeds = meta["seeds"]
     versions = ", ".join(f"{k} {v}" for k, v in sorted(meta["versions"].items()))
+    runs = f"{len(records)} runs"
+    if meta.get("finished", meta["runs"]) < meta["runs"]:  # a suite part run (--report)
+        by = meta.get("finished_by_scenario", {})
+        complete = ", ".join(f"`{s}`" for s, (k, n) in by.items() if k == n) or "none"
+        runs = (
+            f"**{len(records)} of its {meta['runs']} runs so far** (a suite run across "
+            f"sessions; the scenarios complete: {complete}; a table's `-` is a run not yet "
+            "finished)"
+        )
     lines = [
         BEGIN,
         "",
-        f"Suite `{meta['suite']}`: {len(records)} runs, seeds {seeds[0]}-{seeds[-1]} "
+        f"Suite `{meta['suite']}`: {runs}, seeds {seeds[0]}-{seeds[-1]} "
         f"({len(seeds)}), {meta['n_eval']} evaluation starts per scenario; {meta['date']}, "
         f"{meta['machine']}; {versions}. Regenerate: `{meta['command']}`, then "
         f"`python -m benchmarks.readme_results {folder.as_posix()}`. Each figure is the mean "

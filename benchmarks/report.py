@@ -296,6 +296,7 @@ def _about(meta: dict[str, Any], rows: list[dict[str, Any]]) -> list[str]:
         "## What produced this report",
         "",
         f"- suite: **{meta['suite']}**; {meta['runs']} runs; command: `{meta['command']}`",
+        *partial_lines(meta),
         f"- agents: {', '.join(meta['agents'])}",
         f"- scenarios: {', '.join(meta['scenarios'])}",
         f"- seeds: {', '.join(map(str, seeds))}",
@@ -325,6 +326,22 @@ def _about(meta: dict[str, Any], rows: list[dict[str, Any]]) -> list[str]:
     if meta["skipped"]:
         lines += ["## Skipped combinations", ""] + [f"- {s}" for s in meta["skipped"]] + [""]
     return lines
+
+
+def partial_lines(meta: dict[str, Any]) -> list[str]:
+    """The lines saying a report holds only part of its suite (``--report`` on a folder
+    whose suite is still to be resumed): how many runs, per scenario, and how to go on."""
+    done = meta.get("finished", meta["runs"])
+    if done >= meta["runs"]:
+        return []
+    by = meta.get("finished_by_scenario", {})
+    complete = [s for s, (k, n) in by.items() if k == n]
+    begun = [f"{s} ({k} of {n})" for s, (k, n) in by.items() if 0 < k < n]
+    return [
+        f"- **partial: {done} of the suite's {meta['runs']} runs have finished**; complete: "
+        f"{', '.join(complete) or 'no scenario'}; begun: {', '.join(begun) or 'none'}; the "
+        f"rest not yet run. Going on: `{meta.get('resume_command', '--resume')}`"
+    ]
 
 
 def write_report(

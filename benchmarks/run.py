@@ -10,6 +10,7 @@ scenario's fixed seeded starts, with a report over seeds.
     python -m benchmarks.run --track converged --scenarios paper_1v1   # the converged track
     python -m benchmarks.run --save-agents         # every trained agent to <out>/agents/
     python -m benchmarks.run --out results/quick --resume   # resume the suite that wrote it
+    python -m benchmarks.run --out results/full --report    # the report of its finished runs so far
     python -m benchmarks.run --scenarios mymodule:my_scenario --agents pn,facl   # a plug-in
 
 Two tracks (``agents.tracks``): ``paper``, the paper's budget (100 critic-only + 1000 games)
@@ -91,7 +92,9 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
     if suite is None:
         return _paper(args, out)
     name = args.suite
-    previous = read_plan(out) if args.resume else None
+    previous = read_plan(out) if args.resume or args.report else None
+    if args.report and previous is None:
+        raise SystemExit(f"--report: {out / PLAN} not found or unreadable: no suite wrote {out}")
     if previous is not None:  # resume the suite that wrote the folder
         name, suite = previous["suite"], Suite.from_dict(previous["suite_plan"])
         args.adhoc = args.adhoc or previous.get("adhoc", False)
@@ -118,6 +121,8 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
             print(f"skipped: {s}")
         print(f"{len(runs)} runs, {len(skipped)} combinations skipped (suite {name}, {out})")
         return []
+    if args.report:
+        return _report(out, name, suite, runs, skipped, previous)
     out.mkdir(parents=True, exist_ok=True)
     plan_data = {
         "suite": name,
@@ -153,6 +158,40 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
     table = write_report(out, records, f"twocars benchmark: suite {meta['suite']}", meta)
     print(table)
     print(f"report: {out / 'report.md'}")
+    return records
+
+
+def _report(
+    out: Path,
+    name: str,
+    suite: Suite,
+    runs: list[Any],
+    skipped: list[str],
+    previous: dict[str, Any] | None,
+) -> list[dict[str, Any]]:
+    """The report of the folder's finished runs (``--report``), none run: the suite's
+    metadata, with how many of its plan's runs finished (``finished``)."""
+    records = [r for spec in runs if (r := finished(spec, out / "runs" / f"{spec.run_id}.json"))]
+    if not records:
+        raise SystemExit(f"--report: {out} holds no finished run of its plan")
+    assert previous is not None
+    meta = metadata(
+        name if not previous.get("adhoc") else f"{name} (ad hoc)",
+        suite,
+        runs,
+        skipped,
+        previous["command"],
+        "",
+    )
+    meta["finished"] = len(records)
+    meta["finished_by_scenario"] = {
+        scenario: [sum(r["spec"]["scenario"] == scenario for r in records),
+                   sum(spec.scenario == scenario for spec in runs)]
+        for scenario in meta["scenarios"]
+    }  # fmt: skip
+    meta["resume_command"] = f"python -m benchmarks.run --out {shlex.quote(str(out))} --resume"
+    write_report(out, records, f"twocars benchmark: suite {meta['suite']}", meta)
+    print(f"report: {out / 'report.md'} ({len(records)} of {len(runs)} runs finished)")
     return records
 
 

@@ -99,6 +99,36 @@ def test_resume_resumes_the_suite_that_wrote_the_folder(swept, tmp_path):
     assert "suite: **quick (ad hoc)**" in (tmp_path / "out" / "report.md").read_text()
 
 
+def test_report_writes_a_part_run_suites_report_saying_what_is_missing(swept, tmp_path, capsys):
+    from benchmarks import readme_results as rr
+
+    out, _ = swept
+    part = tmp_path / "part"
+    shutil.copytree(out, part)
+    for name in ("report.md", "metadata.json"):
+        (part / name).unlink()
+    (part / "runs" / "pn__pursuit_2v1__seed0.json").unlink()  # an interrupted suite
+    plan = (part / "plan.json").read_bytes()
+    records = bench.main(["--out", str(part), "--report"])
+    assert len(records) == 4 and len(list((part / "runs").glob("*.json"))) == 4  # none run
+    assert (part / "plan.json").read_bytes() == plan  # the plan is the suite's, untouched
+    report = (part / "report.md").read_text()
+    assert "**partial: 4 of the suite's 5 runs have finished**" in report
+    assert "complete: classic_1v1; begun: pursuit_2v1 (2 of 3)" in report
+    assert f"`python -m benchmarks.run --out {part} --resume`" in report
+    readme = tmp_path / "README.md"
+    readme.write_text(f"{rr.BEGIN}\n{rr.END}\n")
+    rr.main([str(part), "--readme", str(readme), "--figures", str(tmp_path / "docs")])
+    assert "**4 of its 5 runs so far**" in readme.read_text()
+    assert "complete: `classic_1v1`" in readme.read_text()
+    assert "partial" not in (out / "report.md").read_text()  # a whole suite's says nothing
+    with pytest.raises(SystemExit, match="no suite wrote"):
+        bench.main(["--out", str(tmp_path / "nothing"), "--report"])
+    with pytest.raises(SystemExit):
+        bench.main(["--out", str(part), "--report", "--agents", "pn"])
+    assert "--out FOLDER --report alone" in capsys.readouterr().err
+
+
 def test_the_interrupt_message_gives_the_exact_resume_command(tmp_path, monkeypatch, capsys):
     from benchmarks import sweep
 
