@@ -15,6 +15,7 @@ import numpy as np
 from benchmarks.comparison import cell as _cell
 from benchmarks.comparison import converged_budgets, tracks_table
 from benchmarks.figures import plot, save_figure
+from benchmarks.provenance import partial_lines
 from benchmarks.records import figure
 from benchmarks.stats import aggregate
 from twocars.io import write_bytes_atomic, write_json_atomic
@@ -24,7 +25,6 @@ __all__ = [
     "csv_text",
     "figure",
     "markdown_table",
-    "metadata",
     "robustness_table",
     "save_figure",
     "summarise_runs",
@@ -174,63 +174,6 @@ def csv_text(rows: list[dict[str, Any]], records: list[dict[str, Any]] | None = 
     return buffer.getvalue()
 
 
-VERSIONED = ("twocars", "numpy", "pymunk", "torch", "stable-baselines3", "scipy", "matplotlib")
-"""The packages whose versions a report records."""
-
-
-def versions() -> dict[str, str]:
-    """The installed versions of ``VERSIONED`` ("not installed" for one missing)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    found = {}
-    for name in VERSIONED:
-        try:
-            found[name] = version(name)
-        except PackageNotFoundError:
-            found[name] = "not installed"
-    return found
-
-
-def metadata(
-    suite_name: str,
-    suite: Any,
-    runs: list[Any],
-    skipped: list[str],
-    command: str,
-    executor: str = "",
-    wall_time_s: float = float("nan"),
-) -> dict[str, Any]:
-    """What produced a report: the suite and its plan, the versions, the machine, the date
-    and the command line."""
-    import datetime
-    import os
-    import platform
-
-    agents = sorted({s.agent for s in runs})
-    scenarios = sorted({s.scenario for s in runs}, key=[s.scenario for s in runs].index)
-    return {
-        "suite": suite_name,
-        "agents": agents,
-        "scenarios": scenarios,
-        "seeds": list(suite.seeds),
-        "budget": suite.budget,
-        "tracks": list(suite.tracks),
-        "converged_budgets": {s.run_id: s.budget for s in runs if s.track == "converged"},
-        "n_eval": suite.n_eval,
-        "curve_every": suite.curve_every,
-        "curve_games": suite.curve_games,
-        "runs": len(runs),
-        "skipped": list(skipped),
-        "versions": versions(),
-        "machine": f"{os.cpu_count()} cores, {platform.machine()}, {platform.system()} "
-        f"{platform.release()}, Python {platform.python_version()}",
-        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        "command": command,
-        "executor": executor,
-        "wall_time_s": wall_time_s,
-    }
-
-
 DEFINITIONS = (
     "- **capture rate**: the fraction of the evaluation games (one per evaluation start, "
     "per evader) that end with the evader captured.",
@@ -326,22 +269,6 @@ def _about(meta: dict[str, Any], rows: list[dict[str, Any]]) -> list[str]:
     if meta["skipped"]:
         lines += ["## Skipped combinations", ""] + [f"- {s}" for s in meta["skipped"]] + [""]
     return lines
-
-
-def partial_lines(meta: dict[str, Any]) -> list[str]:
-    """The lines saying a report holds only part of its suite (``--report`` on a folder
-    whose suite is still to be resumed): how many runs, per scenario, and how to go on."""
-    done = meta.get("finished", meta["runs"])
-    if done >= meta["runs"]:
-        return []
-    by = meta.get("finished_by_scenario", {})
-    complete = [s for s, (k, n) in by.items() if k == n]
-    begun = [f"{s} ({k} of {n})" for s, (k, n) in by.items() if 0 < k < n]
-    return [
-        f"- **partial: {done} of the suite's {meta['runs']} runs have finished**; complete: "
-        f"{', '.join(complete) or 'no scenario'}; begun: {', '.join(begun) or 'none'}; the "
-        f"rest not yet run. Going on: `{meta.get('resume_command', '--resume')}`"
-    ]
 
 
 def write_report(

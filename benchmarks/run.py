@@ -47,7 +47,8 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.cli import MAX_SEED, is_adhoc, parse
-from benchmarks.report import metadata, write_report
+from benchmarks.provenance import metadata
+from benchmarks.report import write_report
 from benchmarks.suites import SUITES, Suite, plan
 from benchmarks.sweep import die_with_parent, finished, sweep
 from twocars.io import write_json_atomic

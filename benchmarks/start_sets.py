@@ -1,7 +1,12 @@
 """A scenario's start sets, drawn by its seeded sampler and filter and cached on disk with
 what they cost (the candidates the filter judged) and, for evaluation sets, the reference
 time of every start (``Scenario.reference_times``: with the N-player reference, a game
-each), so that every run of a sweep shares them."""
+each), so that every run of a sweep shares them.
+
+A set is cached under what it is drawn from, not the scenario's name (``start_key``): the
+game, the start filter, the reference (evaluation sets), the kind, seed and count. Scenarios
+that differ only in their agents or opponents (the paper's game against the scripted, a
+learning, a swerving evader, or best responses) share one file, drawn once."""
 
 from __future__ import annotations
 
@@ -67,7 +72,8 @@ def _plain(starts: list[Start]) -> list[dict[str, list[float]]]:
 
 
 def _cache_header(scenario: Scenario, kind: str, seed: int, n: int) -> dict[str, Any]:
-    """What a start set is drawn for: a cache holding another's is not used."""
+    """What a start set is drawn from (the scenario's name is not part of it): a cache
+    holding another's is not used."""
     game = {
         "config": scenario.config().to_dict(),
         "start_filter": function_name(scenario.start_filter),
@@ -76,7 +82,6 @@ def _cache_header(scenario: Scenario, kind: str, seed: int, n: int) -> dict[str,
     return {
         "format": CACHE_FORMAT,
         "version": CACHE_VERSION,
-        "scenario": scenario.name,
         "kind": kind,
         "seed": seed,
         "n": n,
@@ -120,6 +125,17 @@ def _read_cache(
     return StartDraw(checked, tried, times)
 
 
+def _stem(header: dict[str, Any]) -> str:
+    return f"{header['kind']}-seed{header['seed']}-n{header['n']}-{header['config_hash'][:16]}"
+
+
+def start_key(scenario_name: str, kind: str, seed: int, n: int) -> str:
+    """The cache file's stem of a scenario's start set: the same for every scenario whose
+    set is drawn from the same game, filter and reference (``_cache_header``)."""
+    header = _cache_header(get_scenario(scenario_name), kind, seed, n)
+    return _stem(header)
+
+
 def start_set(scenario_name: str, kind: str, seed: int, n: int, cache: str = "") -> list[Start]:
     """A scenario's training (``kind='train'``) or evaluation starts (``draw_start_set``)."""
     return draw_start_set(scenario_name, kind, seed, n, cache).starts
@@ -132,9 +148,8 @@ def draw_start_set(scenario_name: str, kind: str, seed: int, n: int, cache: str 
     they match their hash); otherwise it is drawn again, with a warning naming it."""
     scenario = get_scenario(scenario_name)
     config = scenario.config()
-    stem = f"{scenario_name.replace(':', '.')}-{kind}-seed{seed}-n{n}"
-    path = Path(cache) / f"{stem}.json" if cache else None
     header = _cache_header(scenario, kind, seed, n)
+    path = Path(cache) / f"{_stem(header)}.json" if cache else None
     with_reference = kind == "eval" and scenario.reference is not None
     if path is not None and (path.exists() or path.is_symlink()):
         try:

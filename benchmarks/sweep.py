@@ -19,6 +19,7 @@ from tqdm.auto import tqdm
 from benchmarks.records import RecordError, read_record, run_key
 from benchmarks.runner import EVAL_SEED, RunSpec, execute, start_set, trains
 from benchmarks.scenarios import get_scenario
+from benchmarks.start_sets import start_key
 from twocars.io import write_json_atomic
 
 
@@ -74,14 +75,14 @@ def sweep(
             if record is not None:
                 done[spec.run_id] = record
     todo = [s for s in runs if s.run_id not in done]
-    starts = sorted(
-        {(s.scenario, "eval", EVAL_SEED, s.n_eval, s.cache) for s in todo}
-        | {
-            (s.scenario, "train", 1000 + s.seed, s.budget, s.cache)
-            for s in todo
-            if s.budget and s.track == "paper" and trains(s.agent, get_scenario(s.scenario))
-        }
-    )
+    needed = [(s.scenario, "eval", EVAL_SEED, s.n_eval, s.cache) for s in todo] + [
+        (s.scenario, "train", 1000 + s.seed, s.budget, s.cache)
+        for s in todo
+        if s.budget and s.track == "paper" and trains(s.agent, get_scenario(s.scenario))
+    ]
+    # one draw per cache file: scenarios of one game share their sets (start_key)
+    unique = {(start_key(*args[:4]), args[4]): args for args in needed}
+    starts = sorted(unique.values())
     bar = tqdm(total=len(starts) + len(todo), desc="benchmark", disable=not progress, initial=0)
     if done:
         bar.write(f"resuming: {len(done)} runs already finished")

@@ -203,7 +203,7 @@ def _restamp(data: dict) -> dict:
         },
         lambda d: {},
         lambda d: d["starts"],  # the old format: a bare list
-        lambda d: {**d, "scenario": "classic_1v1"},
+        lambda d: {**d, "kind": "train"},
         lambda d: {**d, "seed": 6},
         lambda d: {**d, "config_hash": "0" * 64},  # drawn for another version of the game
         lambda d: _restamp({**d, "starts": [*d["starts"][:-1], {"pursuer_0": [0, 0, 0]}]}),
@@ -211,17 +211,35 @@ def _restamp(data: dict) -> dict:
             {**d, "starts": [*d["starts"][:-1], {**d["starts"][0], "evader_0": [1e9, 0, 0]}]}
         ),
     ],
-    ids=["cut", "moved", "empty", "bare-list", "scenario", "seed", "config", "agents", "outside"],
+    ids=["cut", "moved", "empty", "bare-list", "kind", "seed", "config", "agents", "outside"],
 )
 def test_start_cache_is_checked_and_redrawn_on_a_mismatch(tmp_path, tamper):
     first = start_set("paper_1v1", "eval", 5, 8, str(tmp_path))
-    path = tmp_path / "paper_1v1-eval-seed5-n8.json"
+    (path,) = tmp_path.glob("eval-seed5-n8-*.json")
     data = json.loads(path.read_text())
-    assert {"scenario", "kind", "seed", "n", "config_hash", "starts_hash"} <= set(data)
+    assert {"kind", "seed", "n", "config_hash", "starts_hash"} <= set(data)
     path.write_text(json.dumps(tamper(data)))
     with pytest.warns(UserWarning, match=re.escape(str(path))):
         assert start_set("paper_1v1", "eval", 5, 8, str(tmp_path)) == first
     assert json.loads(path.read_text()) == data  # drawn again and stored
+
+
+def test_scenarios_of_one_game_share_their_start_sets(tmp_path):
+    from benchmarks.start_sets import start_key
+
+    key = start_key("paper_1v1", "train", 1000, 6)
+    assert key == start_key("learning_evader", "train", 1000, 6)  # the same game and filter
+    assert key == start_key("best_response", "train", 1000, 6)
+    assert key != start_key("classic_1v1", "train", 1000, 6)  # another game
+    assert (
+        key != start_key("paper_1v1", "train", 1001, 6) != start_key("paper_1v1", "eval", 1000, 6)
+    )
+    # the evaluation sets: the learning evader's has no reference and no capturable filter
+    assert start_key("paper_1v1", "eval", 5, 6) != start_key("learning_evader", "eval", 5, 6)
+    drawn = start_set("paper_1v1", "train", 1000, 6, str(tmp_path))
+    assert [p.stem for p in tmp_path.iterdir()] == [key]
+    assert start_set("learning_evader", "train", 1000, 6, str(tmp_path)) == drawn
+    assert len(list(tmp_path.iterdir())) == 1  # read, not drawn again
 
 
 def test_ray_executor_gives_the_local_executors_results(tmp_path):

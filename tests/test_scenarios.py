@@ -18,8 +18,9 @@ from benchmarks import run as bench
 from benchmarks import scenarios
 from benchmarks.evaluate import evaluation_starts, play_games, play_games_batched
 from benchmarks.records import read_record
-from benchmarks.runner import RunSpec, execute
+from benchmarks.runner import EVAL_SEED, RunSpec, execute
 from benchmarks.scenarios import BUILTIN, Scenario, get_scenario, optimal_time, register_scenario
+from benchmarks.start_sets import start_key
 from benchmarks.suites import SUITES, plan
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -65,7 +66,7 @@ def test_a_plugin_scenario_runs_through_the_benchmark_command(plugin, tmp_path, 
     assert records[1]["training"]["games"] == 4
     assert f"| {spec} | pn |" in (out / "report.md").read_text()
     assert (out / "trajectories.png").exists()
-    assert list((out / "starts").glob(f"{plugin}.scenario-eval-*.json"))
+    assert (out / "starts" / f"{start_key(spec, 'eval', EVAL_SEED, 30)}.json").exists()
     bench.main(["--suite", "quick", "--scenarios", spec, "--list"])
     assert f"facl__{plugin}.scenario__seed0" in capsys.readouterr().out  # the suite's agents
 
