@@ -61,6 +61,9 @@ def label_style(label: str) -> tuple[str, str, Literal["-", "--"]]:
 
 FIGURE_WIDTH_IN = 16.0
 """Figures are 16 in wide at 100 dpi: 1600 px, a page's width."""
+MIN_WIDTH_IN = 10.0
+"""A figure of one or two panels is as wide as this, so that its title and legend (an
+entry per agent) fit in a few lines over it."""
 
 
 def _grid(
@@ -78,7 +81,7 @@ def _grid(
 
     cols = min(max_cols, n)
     rows = -(-n // cols)
-    width = min(FIGURE_WIDTH_IN, panel_width * cols)
+    width = min(FIGURE_WIDTH_IN, max(MIN_WIDTH_IN, panel_width * cols))
     lines = textwrap.wrap(title, int(width * 8.5)) or [""]
     fig, axes = plt.subplots(
         rows,

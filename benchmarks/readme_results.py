@@ -129,7 +129,11 @@ def section(folder: Path, figures: Path, readme_dir: Path) -> str:
         f"`python -m benchmarks.readme_results {folder.as_posix()}`. Each figure is the mean "
         "over the seeds with its 95% BCa bootstrap interval over the seeds in brackets (none "
         "when the seeds agree or a fixed law ran once); exploitability is the capture rate "
-        f"lost against the best response found in `{exploited}` (a lower bound).",
+        + (
+            f"lost against the best response found in `{exploited}` (a lower bound)."
+            if exploited
+            else "lost against a best response: no run of an exploited scenario has finished."
+        ),
         "",
         f"**The headline game, `{headline}`**, both tracks:",
         "",
