@@ -75,5 +75,6 @@ def partial_lines(meta: dict[str, Any]) -> list[str]:
     return [
         f"- **partial: {done} of the suite's {meta['runs']} runs have finished**; complete: "
         f"{', '.join(complete) or 'no scenario'}; begun: {', '.join(begun) or 'none'}; the "
-        f"rest not yet run. Going on: `{meta.get('resume_command', '--resume')}`"
+        f"rest not yet run; this report shows the complete scenarios only. Going on: "
+        f"`{meta.get('resume_command', '--resume')}`"
     ]

@@ -105,20 +105,26 @@ def scenario_table(rows: list[dict[str, Any]], track: str, leave_out: str | None
 def section(folder: Path, figures: Path, readme_dir: Path) -> str:
     """The results section's markdown (showing the figures as copied into ``figures``)."""
     records, meta = load(folder)
+    finished = meta.get("finished", len(records))
+    by = meta.get("finished_by_scenario", {})
+    partial = meta.get("finished", meta["runs"]) < meta["runs"]
+    complete = [s for s, (k, n) in by.items() if k == n]
+    if partial:  # a suite part run (--report): its complete scenarios only, as its report
+        records = [r for r in records if r["spec"]["scenario"] in complete]
+        if not records:
+            raise ValueError(f"{folder}: no scenario has finished all its runs yet")
     rows = summarise_runs(records)
     scenarios = sorted({r["scenario"] for r in rows})
     headline = next((s for s in scenarios if get_scenario(s).headline), scenarios[0])
     exploited = next((s for s in scenarios if get_scenario(s).exploited), None)
     seeds = meta["seeds"]
     versions = ", ".join(f"{k} {v}" for k, v in sorted(meta["versions"].items()))
-    runs = f"{len(records)} runs"
-    if meta.get("finished", meta["runs"]) < meta["runs"]:  # a suite part run (--report)
-        by = meta.get("finished_by_scenario", {})
-        complete = ", ".join(f"`{s}`" for s, (k, n) in by.items() if k == n) or "none"
+    runs = f"{finished} runs"
+    if partial:
         runs = (
-            f"**{len(records)} of its {meta['runs']} runs so far** (a suite run across "
-            f"sessions; the scenarios complete: {complete}; a table's `-` is a run not yet "
-            "finished)"
+            f"**{finished} of its {meta['runs']} runs so far** (a suite run across sessions); "
+            f"the tables hold the scenarios whose runs have all finished: "
+            + ", ".join(f"`{s}`" for s in complete)
         )
     lines = [
         BEGIN,

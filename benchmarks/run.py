@@ -170,8 +170,9 @@ def _report(
     skipped: list[str],
     previous: dict[str, Any] | None,
 ) -> list[dict[str, Any]]:
-    """The report of the folder's finished runs (``--report``), none run: the suite's
-    metadata, with how many of its plan's runs finished (``finished``)."""
+    """The report of the folder's finished runs (``--report``), none run: those of the
+    scenarios whose runs have all finished, with the suite's metadata and how many of its
+    plan's runs finished (``finished``, per scenario ``finished_by_scenario``)."""
     records = [r for spec in runs if (r := finished(spec, out / "runs" / f"{spec.run_id}.json"))]
     if not records:
         raise SystemExit(f"--report: {out} holds no finished run of its plan")
@@ -191,7 +192,11 @@ def _report(
         for scenario in meta["scenarios"]
     }  # fmt: skip
     meta["resume_command"] = f"python -m benchmarks.run --out {shlex.quote(str(out))} --resume"
-    write_report(out, records, f"twocars benchmark: suite {meta['suite']}", meta)
+    complete = {s for s, (k, n) in meta["finished_by_scenario"].items() if k == n}
+    if not complete:
+        raise SystemExit(f"--report: no scenario of {out} has finished all its runs yet")
+    shown = [r for r in records if r["spec"]["scenario"] in complete]  # no means of some seeds
+    write_report(out, shown, f"twocars benchmark: suite {meta['suite']}", meta)
     print(f"report: {out / 'report.md'} ({len(records)} of {len(runs)} runs finished)")
     return records
 

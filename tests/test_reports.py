@@ -115,12 +115,14 @@ def test_report_writes_a_part_run_suites_report_saying_what_is_missing(swept, tm
     report = (part / "report.md").read_text()
     assert "**partial: 4 of the suite's 5 runs have finished**" in report
     assert "complete: classic_1v1; begun: pursuit_2v1 (2 of 3)" in report
+    assert "| classic_1v1 | pn |" in report and "| pursuit_2v1 |" not in report  # no part means
     assert f"`python -m benchmarks.run --out {part} --resume`" in report
     readme = tmp_path / "README.md"
     readme.write_text(f"{rr.BEGIN}\n{rr.END}\n")
     rr.main([str(part), "--readme", str(readme), "--figures", str(tmp_path / "docs")])
     assert "**4 of its 5 runs so far**" in readme.read_text()
-    assert "complete: `classic_1v1`" in readme.read_text()
+    assert "have all finished: `classic_1v1`" in readme.read_text()
+    assert "`pursuit_2v1`" not in readme.read_text()
     assert "partial" not in (out / "report.md").read_text()  # a whole suite's says nothing
     with pytest.raises(SystemExit, match="no suite wrote"):
         bench.main(["--out", str(tmp_path / "nothing"), "--report"])
