@@ -63,14 +63,23 @@ def metadata(
     }
 
 
+def is_partial(meta: dict[str, Any]) -> bool:
+    """Whether ``meta`` is a report's of a suite only part run (``--report``)."""
+    return meta.get("finished", meta["runs"]) < meta["runs"]
+
+
+def complete_scenarios(meta: dict[str, Any]) -> list[str]:
+    """The scenarios whose runs have all finished (of a part-run suite's ``meta``: those its
+    report shows)."""
+    return [s for s, (k, n) in meta.get("finished_by_scenario", {}).items() if k == n]
+
+
 def partial_lines(meta: dict[str, Any]) -> list[str]:
     """The lines saying a report holds only part of its suite (``--report`` on a folder
     whose suite is still to be resumed): how many runs, per scenario, and how to go on."""
-    done = meta.get("finished", meta["runs"])
-    if done >= meta["runs"]:
+    if not is_partial(meta):
         return []
-    by = meta.get("finished_by_scenario", {})
-    complete = [s for s, (k, n) in by.items() if k == n]
+    done, by, complete = meta["finished"], meta["finished_by_scenario"], complete_scenarios(meta)
     begun = [f"{s} ({k} of {n})" for s, (k, n) in by.items() if 0 < k < n]
     return [
         f"- **partial: {done} of the suite's {meta['runs']} runs have finished**; complete: "

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.comparison import cell
+from benchmarks.provenance import complete_scenarios, is_partial
 from benchmarks.records import read_record
 from benchmarks.report import summarise_runs
 from benchmarks.scenarios import get_scenario
@@ -106,9 +107,7 @@ def section(folder: Path, figures: Path, readme_dir: Path) -> str:
     """The results section's markdown (showing the figures as copied into ``figures``)."""
     records, meta = load(folder)
     finished = meta.get("finished", len(records))
-    by = meta.get("finished_by_scenario", {})
-    partial = meta.get("finished", meta["runs"]) < meta["runs"]
-    complete = [s for s, (k, n) in by.items() if k == n]
+    partial, complete = is_partial(meta), complete_scenarios(meta)
     if partial:  # a suite part run (--report): its complete scenarios only, as its report
         records = [r for r in records if r["spec"]["scenario"] in complete]
         if not records:

@@ -47,7 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.cli import MAX_SEED, is_adhoc, parse
-from benchmarks.provenance import metadata
+from benchmarks.provenance import complete_scenarios, metadata
 from benchmarks.report import write_report
 from benchmarks.suites import SUITES, Suite, plan
 from benchmarks.sweep import die_with_parent, finished, sweep
@@ -122,8 +122,8 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
             print(f"skipped: {s}")
         print(f"{len(runs)} runs, {len(skipped)} combinations skipped (suite {name}, {out})")
         return []
-    if args.report:
-        return _report(out, name, suite, runs, skipped, previous)
+    if args.report and previous is not None:  # (no plan: refused above)
+        return _report(out, name, suite, runs, skipped, previous["command"], args.adhoc)
     out.mkdir(parents=True, exist_ok=True)
     plan_data = {
         "suite": name,
@@ -168,7 +168,8 @@ def _report(
     suite: Suite,
     runs: list[Any],
     skipped: list[str],
-    previous: dict[str, Any] | None,
+    command: str,
+    adhoc: bool,
 ) -> list[dict[str, Any]]:
     """The report of the folder's finished runs (``--report``), none run: those of the
     scenarios whose runs have all finished, with the suite's metadata and how many of its
@@ -176,15 +177,7 @@ def _report(
     records = [r for spec in runs if (r := finished(spec, out / "runs" / f"{spec.run_id}.json"))]
     if not records:
         raise SystemExit(f"--report: {out} holds no finished run of its plan")
-    assert previous is not None
-    meta = metadata(
-        name if not previous.get("adhoc") else f"{name} (ad hoc)",
-        suite,
-        runs,
-        skipped,
-        previous["command"],
-        "",
-    )
+    meta = metadata(name if not adhoc else f"{name} (ad hoc)", suite, runs, skipped, command)
     meta["finished"] = len(records)
     meta["finished_by_scenario"] = {
         scenario: [sum(r["spec"]["scenario"] == scenario for r in records),
@@ -192,7 +185,7 @@ def _report(
         for scenario in meta["scenarios"]
     }  # fmt: skip
     meta["resume_command"] = f"python -m benchmarks.run --out {shlex.quote(str(out))} --resume"
-    complete = {s for s, (k, n) in meta["finished_by_scenario"].items() if k == n}
+    complete = complete_scenarios(meta)
     if not complete:
         raise SystemExit(f"--report: no scenario of {out} has finished all its runs yet")
     shown = [r for r in records if r["spec"]["scenario"] in complete]  # no means of some seeds
