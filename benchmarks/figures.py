@@ -93,7 +93,8 @@ def _grid(
     flat = list(axes.flat)
     for ax in flat[n:]:
         ax.set_visible(False)
-    fig.suptitle("\n".join(lines), fontsize=13)
+    # the title's room is kept by _finish's rect (tight_layout would reserve it again)
+    fig.suptitle("\n".join(lines), fontsize=13).set_in_layout(False)
     fig.title_lines = len(lines)
     return fig, flat[:n]
 

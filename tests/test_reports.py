@@ -184,6 +184,28 @@ def test_figures_read_at_page_width(swept):
     assert "![capture_rate.png](capture_rate.png)" in (out / "report.md").read_text()
 
 
+def test_a_figures_panels_start_just_under_its_title():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from benchmarks.figures import _finish, _grid
+
+    title = "a title long enough to wrap over two lines of the figure: " * 2
+    fig, (ax,) = _grid(plt, 1, 3.4, title)
+    ax.bar(range(11), [0.5] * 11)  # long rotated tick labels, as the bar figures have
+    ax.set_xticks(range(11), ["qlearning_batched (converged)"] * 11, rotation=30, ha="right")
+    ax.set_title("paper_1v1")
+    _finish(fig)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    title_bottom = fig._suptitle.get_window_extent(renderer).y0 / fig.dpi
+    panel_top = ax.title.get_window_extent(renderer).y1 / fig.dpi
+    assert fig.title_lines == 2 and 0 < title_bottom - panel_top < 0.4  # inches: no band
+    plt.close(fig)
+
+
 def test_each_agent_keeps_one_colour_and_marker():
     from benchmarks.figures import PALETTE
 
