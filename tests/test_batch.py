@@ -56,6 +56,31 @@ def test_batched_arenas_reproduce_the_single_env(kwargs):
             k += 1
 
 
+@pytest.mark.parametrize("compiled", [False, None])
+def test_a_car_out_of_the_game_keeps_its_view_of_the_opponent_it_chased(compiled):
+    """pursuer_0 drives out of the arena in the step in which evader_1 becomes its nearest
+    evader: its last observation is of evader_0, the one it chased in that step, as in the
+    single env (found by fuzzing random N-player configs)."""
+    cfg = twocars.make_config(n_pursuers=2, n_evaders=2, target=None)
+    start = {
+        "pursuer_0": (215.0, 113.0, 0.0), "pursuer_1": (30.0, 40.0, -1.0),
+        "evader_0": (120.0, 113.0, np.pi - 0.01), "evader_1": (116.45, 150.0, 0.0),
+    }  # fmt: skip
+    env = twocars.parallel_env(config=cfg)
+    env.reset(options={"initial_state": start})
+    game = BatchGame(cfg, 1, compiled=compiled)
+    game.reset([start])
+    while "pursuer_0" in env.agents:
+        obs, _, terms, _, infos = env.step({a: np.zeros(1, np.float32) for a in env.agents})
+        b_obs, _, b_terms, _, b_outcome = game.step(np.zeros((1, 4)))
+    assert terms["pursuer_0"] and b_terms[0, 0] and infos["pursuer_0"]["outcome"] == 3
+    d = np.hypot(game.x[0, 2:] - game.x[0, 0], game.y[0, 2:] - game.y[0, 0])
+    assert d[1] < d[0]  # evader_1 is now the nearer: the case this test is about
+    assert game.opponent[0, 0] == 2  # and pursuer_0 keeps evader_0
+    assert np.allclose(obs["pursuer_0"], b_obs[0, 0], rtol=1e-6, atol=1e-4)
+    assert obs["pursuer_0"][5] == pytest.approx(d[0], abs=1e-3)
+
+
 @pytest.mark.parametrize("angles", [False, True])
 @pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2, "n_evaders": 2}])
 def test_mirrored_poses_equal_pymunks_bodies_bit_for_bit(kwargs, angles):

@@ -31,8 +31,12 @@ def test_preset_is_valid_and_checked():
     assert cfg.realistic and not twocars.make_config().realistic
     with pytest.raises(ValueError, match="packet_loss"):
         twocars.make_config(packet_loss=1.5)
-    with pytest.raises(ValueError, match="dt_range"):
-        twocars.make_config(dt_range=(0.1, 0.2))
+    with pytest.raises(ValueError, match="dt_range .* must hold dt"):
+        twocars.make_config(dt_jitter=0.02, dt_range=(0.1, 0.2))
+    with pytest.raises(ValueError, match="dt_range's top"):  # jittered steps: the longest
+        twocars.make_config(dt=0.15, dt_jitter=0.02, dt_range=(0.05, 0.3))
+    # without jitter dt_range is unused: a longer dt needs only a capture radius to match
+    assert twocars.make_config(dt=0.25, capture_radius=12.0, dt_range=(0.05, 0.19)).dt == 0.25
     with pytest.raises(ValueError, match="eps_dot_filter"):
         twocars.make_config(eps_dot_filter=0)
     parallel_api_test(twocars.parallel_env(preset="experiment"), num_cycles=200)

@@ -134,8 +134,11 @@ class GameConfig:
             raise ValueError(f"packet_loss must be in [0, 1), got {self.packet_loss!r}")
         _pair("dt_range", self.dt_range, 2)
         lo, hi = self.dt_range
-        if not (0 < lo <= self.dt <= hi):
-            raise ValueError(f"dt_range {self.dt_range} must hold dt ({self.dt}) with 0 < low")
+        if self.dt_jitter and not (0 < lo <= self.dt <= hi):  # the jittered steps' bounds
+            raise ValueError(
+                f"dt_range {self.dt_range} must hold dt ({self.dt}) with 0 < low: with "
+                f"dt_jitter > 0 the steps' durations are drawn around dt within it"
+            )
         if self.reward_far is not None:
             _positive("reward_far", self.reward_far)
             if self.reward_far <= self.capture_radius:
@@ -154,14 +157,13 @@ class GameConfig:
                 raise ValueError(f"target {self.target} lies outside the arena {self.arena}")
         if 2 * self.start_margin >= min(x1 - x0, y1 - y0):
             raise ValueError(f"start_margin {self.start_margin} leaves no room in {self.arena}")
-        if (
-            self.pursuer_speed * max(self.dt, self.dt_range[1] if self.dt_jitter else 0.0)
-            > self.capture_radius / 2
-        ):
+        longest = max(self.dt, self.dt_range[1] if self.dt_jitter else 0.0)
+        if self.pursuer_speed * longest > self.capture_radius / 2:
+            step = f"dt ({self.dt} s)" if longest == self.dt else f"dt_range's top ({longest} s)"
             raise ValueError(
-                f"dt ({self.dt} s) is too long: a pursuer would move "
-                f"{self.pursuer_speed * self.dt:.3g} px per step, more than half the capture "
-                f"radius ({self.capture_radius} px), and could pass through an evader"
+                f"{step} is too long: a pursuer would move {self.pursuer_speed * longest:.3g}"
+                f" px in a step, more than half the capture radius ({self.capture_radius} px),"
+                " and could pass through an evader"
             )
 
     # ---- derived quantities -------------------------------------------------------------

@@ -170,16 +170,19 @@ def time_out(
 
 
 def assign(x: np.ndarray, y: np.ndarray, alive: np.ndarray, n_p: int, opponent: np.ndarray) -> None:
-    """Each pursuer chases its nearest live evader; each evader watches its nearest live
-    pursuer (the first on ties); a car with no live opponent keeps its last one. Updates
-    ``opponent`` (arenas, cars) in place."""
+    """Each live pursuer chases its nearest live evader; each live evader watches its
+    nearest live pursuer (the first on ties); a car with no live opponent keeps its last
+    one, and so does a car out of the game (its last view is of the opponent it had in its
+    last step). Updates ``opponent`` (arenas, cars) in place."""
     d = np.hypot(x[:, None, n_p:] - x[:, :n_p, None], y[:, None, n_p:] - y[:, :n_p, None])
     d_e = np.where(alive[:, None, n_p:], d, np.inf)  # (arenas, pursuers, evaders)
     d_p = np.where(alive[:, :n_p, None], d, np.inf)
     has_e = any_car(alive[:, n_p:])[:, None]
     has_p = any_car(alive[:, :n_p])[:, None]
-    opponent[:, :n_p] = np.where(has_e, n_p + d_e.argmin(axis=2), opponent[:, :n_p])
-    opponent[:, n_p:] = np.where(has_p, d_p.argmin(axis=1), opponent[:, n_p:])
+    opponent[:, :n_p] = np.where(
+        has_e & alive[:, :n_p], n_p + d_e.argmin(axis=2), opponent[:, :n_p]
+    )
+    opponent[:, n_p:] = np.where(has_p & alive[:, n_p:], d_p.argmin(axis=1), opponent[:, n_p:])
 
 
 def any_car(mask: np.ndarray) -> np.ndarray:
