@@ -402,8 +402,10 @@ def test_dubins_paths_on_arrays_match_the_scalar_ones(radius):
 
 
 @pytest.mark.parametrize(
-    "kwargs", [{}, {"n_pursuers": 2}, {"n_pursuers": 3, "n_evaders": 2}, {"target": None}]
-)
+    "kwargs",
+    [{}, {"n_pursuers": 2}, {"n_pursuers": 3, "n_evaders": 2}, {"target": None},
+     {"capture_radius": 40.0}],  # a capture radius beyond start_min_distance
+)  # fmt: skip
 def test_bulk_sampler_meets_the_conditions_like_the_scalar_check(kwargs):
     from twocars.starts import conditions_batch, meets_conditions, sample_poses
 
@@ -424,6 +426,10 @@ def test_bulk_sampler_meets_the_conditions_like_the_scalar_check(kwargs):
     assert poses.shape == (50, c, 3) and conditions_batch(cfg, poses).all()
     assert np.array_equal(poses, sample_poses(cfg, np.random.default_rng(5), 50))
     assert sample_poses(cfg, rng, 0).shape == (0, c, 3)
+    gaps = np.hypot(
+        *(poses[:, None, cfg.n_pursuers :, :2] - poses[:, : cfg.n_pursuers, None, :2]).T
+    )
+    assert (gaps > cfg.capture_radius).all()  # no game starts with a capture
 
 
 def test_start_pool_hands_out_the_same_starts_whatever_the_sizes_taken():

@@ -7,7 +7,8 @@ The sampler draws starts meeting the paper's conditions (Section 7; PAPER_NOTES 
    within [-pi/2, pi/2];
 
 and keeps every car ``start_margin`` inside the walls, ``start_min_distance`` away from every
-car of the other side, and every evader outside the target. Condition 3 (capturable under
+car of the other side (and beyond ``capture_radius``: no game starts with a capture), and
+every evader outside the target. Condition 3 (capturable under
 optimal play) is the ``accept`` filter: any ``Callable[[GameConfig, dict], bool]``.
 """
 
@@ -50,8 +51,8 @@ def meets_conditions(config: GameConfig, start: Start) -> bool:
         d, (px, py, pth) = min(
             ((math.hypot(ex - p[0], ey - p[1]), p) for p in pursuers), key=lambda dp: dp[0]
         )
-        if d < config.start_min_distance:
-            return False
+        if d < config.start_min_distance or d <= config.capture_radius:
+            return False  # too close, or captured before the first step
         if (ex - px) * math.cos(pth) + (ey - py) * math.sin(pth) < 0.0:
             return False  # condition 2: in front of its nearest pursuer (|bearing| <= pi/2)
         if target is not None:
@@ -122,7 +123,8 @@ def conditions_batch(config: GameConfig, poses: np.ndarray) -> np.ndarray:
     d = np.hypot(ex[:, :, None] - px[:, None, :], ey[:, :, None] - py[:, None, :])  # (k, e, p)
     near = d.argmin(axis=2)  # each evader's nearest pursuer (the first on ties, as min())
     take = np.take_along_axis
-    ok &= (take(d, near[..., None], 2)[..., 0] >= config.start_min_distance).all(axis=1)
+    d_near = take(d, near[..., None], 2)[..., 0]
+    ok &= ((d_near >= config.start_min_distance) & (d_near > config.capture_radius)).all(axis=1)
     nx, ny, nth = take(px, near, 1), take(py, near, 1), take(pth, near, 1)
     ok &= ((ex - nx) * np.cos(nth) + (ey - ny) * np.sin(nth) >= 0.0).all(axis=1)  # condition 2
     if config.target is not None:
