@@ -27,7 +27,8 @@ declares the scenario's side in its ``benchmark_roles`` (``agents.base.Agent``).
 A suite writes to ``results/<suite>``; an ad-hoc run (``--agents``, ``--scenarios``,
 ``--seeds`` or ``--budget`` given) to a dated folder of its own (or ``--out``), so it never
 replaces a suite's results. Each folder keeps its plan (``plan.json``): ``--resume`` resumes
-the suite that wrote it. One JSON record per run under ``<out>/runs`` (strict JSON, written atomically); a crashed run
+the suite that wrote it; another suite is refused there, and a plan that cannot be read is
+an error (never replaced). One JSON record per run under ``<out>/runs`` (strict JSON, written atomically); a crashed run
 is recorded as failed and the sweep goes on. ``--resume`` keeps the valid finished records of
 the same runs (what they compute, wherever the folder is); the shared start sets under
 ``<out>/starts`` are checked before use. ``--suite paper`` honours ``--budget`` and ``--seeds``.
@@ -74,13 +75,36 @@ def _out_folder(args: Any) -> Path:
 
 
 def read_plan(out: Path) -> dict[str, Any] | None:
-    """The plan a sweep wrote in ``out`` (None: none there, or unreadable)."""
-    try:
-        plan_data = json.loads((out / PLAN).read_text())
-        Suite.from_dict(plan_data["suite_plan"])
-        return plan_data if isinstance(plan_data.get("suite"), str) else None
-    except (OSError, ValueError, KeyError, TypeError):
+    """The plan a sweep wrote in ``out`` (None: none there). A plan there that cannot be
+    read is an error, not a fresh start: running over it would replace it."""
+    path = out / PLAN
+    if not path.exists():
         return None
+    try:
+        plan_data = json.loads(path.read_text())
+        Suite.from_dict(plan_data["suite_plan"])
+        if isinstance(plan_data.get("suite"), str):
+            return plan_data
+        problem = "it names no suite"
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        problem = f"{type(error).__name__}: {error}"
+    raise SystemExit(f"{path} cannot be read ({problem}); mend or delete it, or give another --out")
+
+
+def _check_folder(out: Path, name: str, previous: dict[str, Any] | None, resume: bool) -> None:
+    """Refuse to run a suite over another suite's folder (its plan would be replaced); say
+    when ``--resume`` finds nothing to resume."""
+    if previous is None:
+        if resume:
+            print(f"--resume: no {PLAN} in {out}: running suite {name} there from the start")
+        return
+    if not resume and previous["suite"] != name:
+        finished = len(list((out / "runs").glob("*.json")))
+        raise SystemExit(
+            f"{out} holds suite {previous['suite']!r}'s plan ({finished} of its "
+            f"{len(previous.get('runs', []))} runs finished): carry it on with --out {out} "
+            f"--resume, or give suite {name!r} another --out"
+        )
 
 
 def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]:
@@ -93,9 +117,13 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
     if suite is None:
         return _paper(args, out)
     name = args.suite
-    previous = read_plan(out) if args.resume or args.report else None
+    previous = read_plan(out)
     if args.report and previous is None:
-        raise SystemExit(f"--report: {out / PLAN} not found or unreadable: no suite wrote {out}")
+        raise SystemExit(f"--report: {out / PLAN} not found: no suite wrote {out}")
+    if not args.list:
+        _check_folder(out, name, previous, args.resume or args.report)
+    if not (args.resume or args.report):
+        previous = None  # a suite run afresh (its own folder, or the same suite's again)
     if previous is not None:  # resume the suite that wrote the folder
         name, suite = previous["suite"], Suite.from_dict(previous["suite_plan"])
         args.adhoc = args.adhoc or previous.get("adhoc", False)
@@ -124,7 +152,10 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
         return []
     if args.report and previous is not None:  # (no plan: refused above)
         return _report(out, name, suite, runs, skipped, previous["command"], args.adhoc)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise SystemExit(f"cannot write the results to {out}: {error}") from None
     plan_data = {
         "suite": name,
         "adhoc": args.adhoc,

@@ -446,6 +446,26 @@ def test_resume_is_keyed_on_what_runs_compute_not_the_folder_name(
     assert all(r["spec"]["seed"] == 1 for r in changed)  # another run: computed
 
 
+def test_a_folder_of_another_suite_or_with_a_broken_plan_is_refused_not_replaced(
+    fixed_sweep, tmp_path, capsys
+):
+    out, _ = _copy(fixed_sweep, tmp_path)
+    plan = (out / "plan.json").read_text()
+    with pytest.raises(SystemExit, match="holds suite 'quick'.s plan .6 of its 6 runs"):
+        bench.main(["--suite", "default", "--out", str(out), "--no-progress"])
+    (out / "plan.json").write_text(plan[:-20])  # cut short
+    where = ["--out", str(out)]
+    for argv in ([*FIXED_LAWS, *where, "--resume"], [*where, "--report"], [*FIXED_LAWS, *where]):
+        with pytest.raises(SystemExit, match="plan.json cannot be read .JSONDecodeError"):
+            bench.main(argv)
+    assert (out / "plan.json").read_text() == plan[:-20]  # left as it was, to mend
+    with pytest.raises(SystemExit, match="cannot write the results to"):
+        bench.main([*FIXED_LAWS, "--out", str(out / "report.md" / "sub")])
+    fresh = tmp_path / "fresh"
+    assert len(bench.main([*FIXED_LAWS, "--out", str(fresh), "--resume"])) == 6
+    assert "no plan.json in" in capsys.readouterr().out  # nothing to resume: said, then run
+
+
 def test_a_plugin_raising_system_exit_is_a_failed_run_and_the_sweep_goes_on(tmp_path, monkeypatch):
     (tmp_path / "quitting_plugin.py").write_text(
         "from agents.base import Agent\n\n\n"
