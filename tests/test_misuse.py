@@ -106,6 +106,24 @@ def test_given_headings_are_wrapped_alike_in_the_single_env_and_batched_arenas(h
     np.testing.assert_allclose(batched[0, 0], obs["pursuer_0"], rtol=1e-5, atol=1e-4)
 
 
+@pytest.mark.parametrize("compiled", [False, None])
+def test_angles_of_exactly_pi_wrap_alike_in_the_single_env_and_batched_arenas(compiled):
+    """Head on, straight: the cars' relative heading is exactly pi at every step (the
+    batched arenas gave +pi where the single env gives -pi)."""
+    start = {"pursuer_0": (40.0, 113.0, 0.0), "evader_0": (150.0, 113.0, math.pi)}
+    env = twocars.parallel_env()
+    obs, _ = env.reset(options={"initial_state": start})
+    game = BatchGame(env.config, 1, compiled=compiled)
+    game.reset([start])
+    batched = game.observe()
+    for _ in range(10):
+        for i, name in enumerate(("pursuer_0", "evader_0")):
+            np.testing.assert_allclose(batched[0, i], obs[name], rtol=1e-5, atol=1e-4)
+        assert obs["pursuer_0"][4] == -np.float32(math.pi)  # psi, in [-pi, pi)
+        obs, *_ = env.step({"pursuer_0": steer(0.0), "evader_0": steer(0.0)})
+        batched = game.step(np.zeros((1, 2)))[0]
+
+
 @pytest.mark.parametrize("heading", [math.nan, math.inf])
 def test_non_finite_headings_are_refused(heading):
     start = {"pursuer_0": (60.0, 60.0, heading), "evader_0": (120.0, 120.0, 0.5)}

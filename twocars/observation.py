@@ -180,9 +180,9 @@ def _maximum(a: float, b: float) -> float:
 
 
 def wrap_array(angle: np.ndarray) -> np.ndarray:
-    """``wrap`` for arrays: 10x cheaper than numpy's floor modulo, equal to it within an ulp
-    of pi (and in [-pi, pi]: an angle of exactly +-pi may come out as either)."""
-    return angle - TAU * np.rint(angle * (1.0 / TAU))
+    """``wrap`` for arrays: 10x cheaper than numpy's floor modulo, equal to it but within an
+    ulp of +-pi (an angle of exactly +-pi comes out as -pi, as from ``wrap``)."""
+    return angle - TAU * np.floor(angle * (1.0 / TAU) + 0.5)
 
 
 def _norm(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:

@@ -126,7 +126,7 @@ def horner(h2: float, c: np.ndarray) -> float:
 @inline
 def wrap(angle: float) -> float:
     """``twocars.observation.wrap_array`` for one number."""
-    return angle - TAU * np.rint(angle * _INV_TAU)
+    return angle - TAU * np.floor(angle * _INV_TAU + 0.5)
 
 
 @inline
