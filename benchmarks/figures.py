@@ -127,6 +127,18 @@ def _finish(fig: Any, legend: bool = False) -> None:
     fig.tight_layout(rect=(0, 0, 1, 1.0 - top / fig.get_figheight()))
 
 
+def _compact(x: float, _pos: Any = None) -> str:
+    """A count as a tick label: 5k, 20k, 1M."""
+    for scale, unit in ((1e6, "M"), (1e3, "k")):
+        if x >= scale:
+            return f"{x / scale:g}{unit}"
+    return f"{x:g}"
+
+
+def _plain(x: float, _pos: Any = None) -> str:
+    return f"{x:g}"
+
+
 def _curve_x(run: dict[str, Any], point: dict[str, Any], axis: str) -> float:
     """A curve point's env-steps or training wall time (older records without them: in
     proportion to its games)."""
@@ -144,7 +156,7 @@ def plot(
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
+    from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter
 
     names: list[str] = []
     ok = [r for r in records if r["status"] == "ok"]
@@ -207,7 +219,12 @@ def plot(
             ax.set_ylim(-0.02, 1.02)
             ax.grid(alpha=0.3)
             if log_x:  # both tracks: budgets 10-100x apart
-                ax.set_xscale("log")
+                ax.set_xscale("log")  # ticks at 1, 2, 5 x 10^k, labelled plainly (no overlap
+                ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))  # of minor labels)
+                ax.xaxis.set_major_formatter(
+                    FuncFormatter(_compact if axis == "env_steps" else _plain)
+                )
+                ax.xaxis.set_minor_formatter(NullFormatter())
             elif axis == "env_steps":
                 ax.xaxis.set_major_locator(MaxNLocator(integer=True))
                 ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))

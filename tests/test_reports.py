@@ -206,6 +206,13 @@ def test_a_figures_panels_start_just_under_its_title():
     plt.close(fig)
 
 
+def test_log_scale_env_step_ticks_read_as_counts():
+    from benchmarks.figures import _compact
+
+    labels = [_compact(x) for x in (50, 5000, 20000, 1.5e5, 2e6, 1e7)]
+    assert labels == ["50", "5k", "20k", "150k", "2M", "10M"]
+
+
 def test_each_agent_keeps_one_colour_and_marker():
     from benchmarks.figures import PALETTE
 
