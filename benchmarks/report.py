@@ -251,7 +251,8 @@ def _about(meta: dict[str, Any], rows: list[dict[str, Any]]) -> list[str]:
         f"- evaluation: {meta['n_eval']} starts per scenario (the same seeded set for every "
         "agent and seed)",
         "- versions: " + ", ".join(f"{k} {v[k]}" for k in v),
-        f"- machine: {meta['machine']}; executor: {meta['executor']}",
+        f"- machine: {meta['machine']}"
+        + (f"; executor: {meta['executor']}" if meta["executor"] else ""),  # (--report: none)
         f"- date: {meta['date']}"
         + (
             f"; sweep wall time {meta['wall_time_s']:.1f} s (runs resumed are not counted)"

@@ -117,6 +117,7 @@ def test_report_writes_a_part_run_suites_report_saying_what_is_missing(swept, tm
     assert "complete: classic_1v1; begun: pursuit_2v1 (2 of 3)" in report
     assert "| classic_1v1 | pn |" in report and "| pursuit_2v1 |" not in report  # no part means
     assert f"`python -m benchmarks.run --out {part} --resume`" in report
+    assert "executor:" not in report  # runs of several sweeps: no one executor to name
     readme = tmp_path / "README.md"
     readme.write_text(f"{rr.BEGIN}\n{rr.END}\n")
     rr.main([str(part), "--readme", str(readme), "--figures", str(tmp_path / "docs")])
