@@ -165,7 +165,6 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
         "skipped": skipped,
     }
     write_json_atomic(out / PLAN, plan_data)
-    resume_command = f"python -m benchmarks.run --out {shlex.quote(str(out))} --resume"
     t0 = time.perf_counter()
     records = sweep(
         runs,
@@ -175,11 +174,11 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
         args.workers,
         args.address,
         not args.no_progress,
-        resume_command,
+        _resume_command(out),
         str(out / "agents") if args.save_agents else "",
     )
     meta = metadata(
-        name if not args.adhoc else f"{name} (ad hoc)",
+        _label(name, args.adhoc),
         suite,
         runs,
         skipped,
@@ -191,6 +190,16 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
     print(table)
     print(f"report: {out / 'report.md'}")
     return records
+
+
+def _resume_command(out: Path) -> str:
+    """The command that carries on the suite in ``out``."""
+    return f"python -m benchmarks.run --out {shlex.quote(str(out))} --resume"
+
+
+def _label(name: str, adhoc: bool) -> str:
+    """The suite's name as its report gives it."""
+    return f"{name} (ad hoc)" if adhoc else name
 
 
 def _report(
@@ -208,14 +217,14 @@ def _report(
     records = [r for spec in runs if (r := finished(spec, out / "runs" / f"{spec.run_id}.json"))]
     if not records:
         raise SystemExit(f"--report: {out} holds no finished run of its plan")
-    meta = metadata(name if not adhoc else f"{name} (ad hoc)", suite, runs, skipped, command)
+    meta = metadata(_label(name, adhoc), suite, runs, skipped, command)
     meta["finished"] = len(records)
     meta["finished_by_scenario"] = {
         scenario: [sum(r["spec"]["scenario"] == scenario for r in records),
                    sum(spec.scenario == scenario for spec in runs)]
         for scenario in meta["scenarios"]
     }  # fmt: skip
-    meta["resume_command"] = f"python -m benchmarks.run --out {shlex.quote(str(out))} --resume"
+    meta["resume_command"] = _resume_command(out)
     complete = complete_scenarios(meta)
     if not complete:
         raise SystemExit(f"--report: no scenario of {out} has finished all its runs yet")
