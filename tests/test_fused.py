@@ -286,3 +286,48 @@ def test_compiled_rules_settle_crafted_contacts_as_the_numpy_rules(kwargs, monke
         for a, b in zip(*results, strict=True):
             np.testing.assert_array_equal(a, b, err_msg=f"trial {trial}")
         assert not games[1]._fused.marked.any()  # the scratch mask left zeroed
+
+
+def _libm(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    import math
+
+    return np.array([math.atan2(a, b) for a, b in zip(y.tolist(), x.tolist(), strict=True)])
+
+
+def test_the_observations_arctangents_are_libms_rounded_to_float32():
+    """``twocars.fused.arctan``: the series stays well within its bound; eps and the
+    target's angle are float32(math.atan2) bit for bit, at random, on the cases the bound
+    sends to libm (values next to a float32's rounding edge) and at zeros and non-finite
+    numbers."""
+    from twocars.fused import arctan
+    from twocars.observation import wrap_array
+
+    rng = np.random.default_rng(5)
+    n = 200_000
+    y = rng.normal(size=n) * 10.0 ** rng.uniform(-9, 4, n)
+    x = rng.normal(size=n) * 10.0 ** rng.uniform(-9, 4, n)
+    # angles half-way between two float32s: the float64 value's rounding is on the edge
+    edge = rng.uniform(-np.pi, np.pi, 20_000).astype(np.float32).astype(np.float64)
+    edge = edge + np.spacing(edge.astype(np.float32)).astype(np.float64) / 2
+    special = np.array([0.0, -0.0, 1.0, -1.0, 5e-324, -1e-310, 1e308, np.inf, -np.inf, np.nan])
+    sy, sx = (a.ravel() for a in np.meshgrid(special, special))
+    y = np.concatenate([y, np.sin(edge), sy])
+    x = np.concatenate([x, np.cos(edge), sx])
+    exact = _libm(y, x)
+
+    series = np.empty(len(y))
+    arctan.atan2_series(y, x, series)
+    finite = np.isfinite(exact) & ((x != 0) | (y != 0)) & np.isfinite(x) & np.isfinite(y)
+    rel = np.abs(series[finite] - exact[finite]) / np.maximum(np.abs(exact[finite]), 1e-300)
+    assert rel.max() < arctan.ERROR / 100
+    assert np.isnan(series[~finite]).all()  # what the bound cannot settle goes to libm
+
+    eps = np.empty(len(y), dtype=np.float32)
+    arctan.eps32_many(y, x, eps)
+    assert np.array_equal(eps.view(np.int32), exact.astype(np.float32).view(np.int32))
+    heading = rng.uniform(-3 * np.pi, 3 * np.pi, len(y))
+    heading[:1000] = exact[:1000] + np.pi  # wrap's edge: heading - atan2 near +-pi
+    angle = np.empty(len(y), dtype=np.float32)
+    arctan.bearing32_many(heading, y, x, angle)
+    want = wrap_array(heading - exact).astype(np.float32)
+    assert np.array_equal(angle.view(np.int32), want.view(np.int32))

@@ -24,7 +24,7 @@ class Kernels:
         self.series = tuple(fused.coefficients(k) for k in game._series or ())
         self.flat = np.zeros((2, n * c), dtype=np.intp)  # outside, on the target
         self.k = fused.constants(cfg, game._rate_max, game._c, game._far)
-        self.args = np.zeros((4, n, c))  # the arctangents' arguments
+        self.args = np.zeros((6, n, c))  # the arctangents' arguments and values
         self.scratch = np.zeros((2, n, c))  # observe's distances, when not kept
         self.seen = np.zeros(n, dtype=bool)  # restart's scratch mask
         self.marked = np.zeros(n * c, dtype=bool)  # resolve's
@@ -89,7 +89,7 @@ class Kernels:
         d = self.scratch[0] if d is None else d
         t = self.scratch[1] if t is None else t
         obs = np.empty((len(rows), g.n_cars, SIZE), dtype=np.float32)
-        args = np.empty((4, len(rows), g.n_cars))
+        args = np.empty((6, len(rows), g.n_cars))
         fused.observe(
             rows, g.x, g.y, g.heading, g._cos, g._sin, g.speed, self.opp_speed, g.turn,
             g.opponent, self.target, self.k, obs, d, t, args,

@@ -12,10 +12,11 @@ straight into float32, the step rewards and the boundary tests; then ``resolve``
 rules (``twocars.rules``) on the step's contacts, the ends and time outs. ``restart`` restarts
 arenas; ``observe`` observes chosen ones. The kernels hold no GIL (``nogil``).
 
-The two arctangents of an observation (eps, the target's angle) are numpy's: its
-``arctan2`` is SIMD code, 10x faster than libm's one number at a time, and the same numbers
-as the numpy path's. A test plays the same games both ways and finds them equal bit for
-bit: observations, rewards, outcomes, poses.
+The two arctangents of an observation (eps, the target's angle) are a polynomial with a bound
+on its error, libm's ``atan2`` where the bound does not settle the float32
+(``twocars.fused.arctan``): the same float32 as ``math.atan2``'s, 6x faster than numpy's
+``arctan2`` without AVX-512. A test plays the same games both ways and finds them equal
+bit for bit: observations, rewards, outcomes, poses.
 
 numba is optional (``pip install 'twocars[fast]'``); without it, or with the environment
 variable ``TWOCARS_NUMBA=0``, ``BatchGame`` uses numpy. The observation's entries are

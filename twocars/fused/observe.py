@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from twocars.fused.arctan import atan2_series, libm_bearing32, libm_eps32, round32
 from twocars.fused.numbers import clip, inline, jit, wrap
 from twocars.observation import index
 
@@ -152,25 +153,30 @@ def observe(
             )  # fmt: skip
 
 
+@jit
 def bearings(
     rows: np.ndarray, heading: np.ndarray, has_target: bool, obs: np.ndarray, args: np.ndarray
 ) -> None:
-    """``observe``'s two arctangents, by numpy, and their entries of ``obs``: eps and the
-    target's angle (0 without a target)."""
-    if has_target:  # the two in one call: (eps's, the target's) over (x's, x's)
-        np.arctan2(args[:2], args[2:], out=args[:2])
-    else:
-        np.arctan2(args[0], args[2], out=args[0])
-    _angles(rows, heading, has_target, args, obs)
-
-
-@jit
-def _angles(
-    rows: np.ndarray, heading: np.ndarray, has_target: bool, angles: np.ndarray, obs: np.ndarray
-) -> None:
+    """``observe``'s two arctangents and their entries of ``obs``: eps and the target's angle
+    (0 without a target), bit for bit ``math.atan2``'s (``twocars.fused.arctan``). ``args``
+    (6, rows, cars): their arguments (eps's y, the target's y, eps's x, the target's x), as
+    ``observe`` wrote them, and room for the series' two values."""
+    m = 2 if has_target else 1
+    size = len(rows) * heading.shape[1]
+    r = args[4 : 4 + m].reshape(-1)
+    atan2_series(args[0:m].reshape(-1), args[2 : 2 + m].reshape(-1), r)
+    value = np.empty(m * size, dtype=np.float32)
+    settled = np.empty(m * size, dtype=np.bool_)
+    round32(r, heading[rows].reshape(-1), size, value, settled)
     c = heading.shape[1]
     for j in range(len(rows)):
-        a = rows[j]
         for i in range(c):
-            obs[j, i, EPS] = angles[0, j, i]
-            obs[j, i, T_ANGLE] = wrap(heading[a, i] - angles[1, j, i]) if has_target else 0.0
+            q = j * c + i
+            obs[j, i, EPS] = value[q] if settled[q] else libm_eps32(args[0, j, i], args[2, j, i])
+            if not has_target:
+                obs[j, i, T_ANGLE] = 0.0
+            elif settled[size + q]:
+                obs[j, i, T_ANGLE] = value[size + q]
+            else:
+                h = heading[rows[j], i]
+                obs[j, i, T_ANGLE] = libm_bearing32(h, args[1, j, i], args[3, j, i])
