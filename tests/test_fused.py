@@ -331,3 +331,71 @@ def test_the_observations_arctangents_are_libms_rounded_to_float32():
     arctan.bearing32_many(heading, y, x, angle)
     want = wrap_array(heading - exact).astype(np.float32)
     assert np.array_equal(angle.view(np.int32), want.view(np.int32))
+
+
+def _evader_poses(cfg, games: int = 12) -> np.ndarray:
+    """The scripted evader's (x, y, heading) rows, float32 as it sees them, over games
+    against random pursuers: turns, straights, the last step of a turn, captures."""
+    from twocars.observation import index
+
+    cols = [int(k) for k in index("x", "y", "heading")]
+    env = twocars.parallel_env(config=cfg)
+    evader = env.possible_agents[-1]
+    rng = np.random.default_rng(2)
+    rows = []
+    for g in range(games):
+        obs, _ = env.reset(seed=g)
+        while env.agents:
+            rows.append(obs[evader][cols])
+            actions = {a: rng.uniform(-1, 1, 1).astype(np.float32) for a in env.agents}
+            obs, *_ = env.step(actions)
+    return np.array(rows, dtype=np.float32)
+
+
+@pytest.mark.parametrize("scale", [1.0, 2.5])
+def test_the_settled_evader_steering_is_the_exact_paths(scale):
+    """``twocars.fused.seek``: wherever it settles a pose, its steering is the exact paths'
+    (``SeekPoint._exact``), at random, along the evader's games, with the target within a
+    hair of a turning circle, and with arcs grazing the walls; it settles nearly all."""
+    from twocars.fused import seek
+    from twocars.policies import seek_target
+
+    cfg = twocars.make_config()
+    law = seek_target(cfg)
+    radius, step = scale * law.speed / law.turn_rate, law.turn_rate * law.dt
+    rng = np.random.default_rng(13)
+    x0, y0, x1, y1 = cfg.arena
+    tx, ty = cfg.target
+    n = 100_000
+    pose = np.stack(
+        [rng.uniform(x0 - 10, x1 + 10, n), rng.uniform(y0 - 10, y1 + 10, n),
+         rng.uniform(-np.pi, np.pi, n)], axis=1,
+    ).astype(np.float32)  # fmt: skip
+    games = _evader_poses(cfg)
+    # the target on a turning circle, or a hair off it: the pose's circle centre at R (1 + d)
+    d = np.repeat([0.0, 1e-13, 1e-10, 1e-7, 1e-6, 1e-4], 200)
+    phi, th = rng.uniform(-np.pi, np.pi, len(d)), rng.uniform(-np.pi, np.pi, len(d))
+    cx, cy = tx + radius * (1 + d) * np.cos(phi), ty + radius * (1 + d) * np.sin(phi)
+    near = np.stack([cx + radius * np.sin(th), cy - radius * np.cos(th), th], axis=1)
+    # an arc's extreme point on a wall, or a hair off it (the left turn's rightmost point)
+    e = np.repeat([0.0, 1e-12, 1e-9, 1e-6], 300)
+    th2 = rng.uniform(-np.pi, np.pi, len(e))
+    wall_x = x1 - radius + e - (-radius * np.sin(th2))  # cx + R = x1 + e
+    graze = np.stack([wall_x, rng.uniform(y0, y1, len(e)), th2], axis=1)
+    for rows, most in ((pose, 0.98), (games, 0.9), (near, 0.0), (graze, 0.0)):
+        x, y, theta = (np.ascontiguousarray(rows[:, k], dtype=np.float64) for k in range(3))
+        exact = law._exact(x, y, theta, radius, step)
+        out = np.empty(len(x))
+        unsettled = seek.steer(x, y, theta, radius, tx, ty, np.array(cfg.arena), step, out)
+        settled = ~np.isnan(out)
+        assert unsettled == (~settled).sum() and settled.mean() >= most
+        assert np.array_equal(out[settled], exact[settled])
+        assert set(np.unique(out[settled])) <= {-1.0, 0.0, 1.0}
+    law_scaled = type(law)(law.point, law.turn_rate, law.speed * scale, law.dt, law.arena)
+    obs = np.zeros((len(games), twocars.observation.SIZE), dtype=np.float32)
+    from twocars.observation import index
+
+    obs[:, [int(k) for k in index("x", "y", "heading")]] = games
+    x, y, theta = (obs[:, int(k)].astype(np.float64) for k in index("x", "y", "heading"))
+    exact = law_scaled._exact(x, y, theta, radius, step)
+    assert np.array_equal(law_scaled.batch(obs), exact)  # the law: settled and exact rows

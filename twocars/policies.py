@@ -14,8 +14,10 @@ from typing import Any
 
 import numpy as np
 
+from twocars import fused
 from twocars.config import GameConfig
 from twocars.dubins import best_cs_inside, best_cs_inside_batch
+from twocars.fused import seek as fused_seek
 from twocars.observation import index, wrap
 
 Policy = Callable[[np.ndarray], float]
@@ -77,11 +79,24 @@ class SeekPoint:
         return float(sigma) if alpha >= step else sigma * alpha / step
 
     def batch(self, obs: np.ndarray) -> np.ndarray:
-        """The steering for many observations at once (rows)."""
+        """The steering for many observations at once (rows): with numba, settled where it
+        can be without libm (``twocars.fused.seek``: the same steering), the rest by the
+        exact paths (``twocars.fused.dubins``, the numpy version's numbers)."""
         x, y, th = (obs[:, k].astype(np.float64) for k in (_X, _Y, _HEADING))
         radius = self.speed / self.turn_rate
         step = self.turn_rate * self.dt
-        # compiled where numba is installed (twocars.fused.dubins, the same numbers)
+        if not fused.ENABLED:
+            return self._exact(x, y, th, radius, step)
+        out = np.empty(len(x))
+        rect = np.array(self.arena, dtype=np.float64)
+        if fused_seek.steer(x, y, th, radius, *self.point, rect, step, out):
+            rows = np.flatnonzero(np.isnan(out))
+            out[rows] = self._exact(x[rows], y[rows], th[rows], radius, step)
+        return out
+
+    def _exact(
+        self, x: np.ndarray, y: np.ndarray, th: np.ndarray, radius: float, step: float
+    ) -> np.ndarray:
         _, sigma, alpha, _ = best_cs_inside_batch(x, y, th, radius, *self.point, self.arena)
         return np.where(alpha < 1e-6, 0.0, sigma * np.minimum(alpha / step, 1.0))
 

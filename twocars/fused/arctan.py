@@ -50,29 +50,35 @@ _C = _coefficients(DEGREE)
 _HALF_PI = math.pi / 2
 
 
+@inline
+def atan2(y: float, x: float) -> float:
+    """atan2(y, x) within ``ERROR`` (relative) for finite numbers not both zero."""
+    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14, c15 = _C
+    ax, ay = abs(x), abs(y)
+    t = min(ax, ay) / max(ax, ay)  # in [0, 1]
+    s = t * t
+    s2 = s * s
+    s4 = s2 * s2
+    p = (  # Estrin's scheme: a quarter of Horner's chain of dependent operations
+        (c0 + c1 * s + (c2 + c3 * s) * s2)
+        + (c4 + c5 * s + (c6 + c7 * s) * s2) * s4
+        + ((c8 + c9 * s + (c10 + c11 * s) * s2) + (c12 + c13 * s + (c14 + c15 * s) * s2) * s4)
+        * (s4 * s4)
+    )
+    r = t * p
+    r = _HALF_PI - r if ay > ax else r
+    r = math.pi - r if x < 0.0 else r
+    return math.copysign(r, y)
+
+
 @jit
 def atan2_series(y: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-    """atan2 of 1-d arrays within ``ERROR`` (relative) into ``out``; NaN where both are zero
-    or either is not finite. No branch: numba makes it SIMD code."""
-    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12, c13, c14, c15 = _C
+    """``atan2`` of 1-d arrays into ``out``; NaN where both are zero or either is not
+    finite. No branch: numba makes it SIMD code."""
     for i in range(len(y)):
         yi, xi = y[i], x[i]
-        ax, ay = abs(xi), abs(yi)
-        t = min(ax, ay) / max(ax, ay)  # in [0, 1]
-        s = t * t
-        s2 = s * s
-        s4 = s2 * s2
-        p = (  # Estrin's scheme: a quarter of Horner's chain of dependent operations
-            (c0 + c1 * s + (c2 + c3 * s) * s2)
-            + (c4 + c5 * s + (c6 + c7 * s) * s2) * s4
-            + ((c8 + c9 * s + (c10 + c11 * s) * s2) + (c12 + c13 * s + (c14 + c15 * s) * s2) * s4)
-            * (s4 * s4)
-        )
-        r = t * p
-        r = _HALF_PI - r if ay > ax else r
-        r = math.pi - r if xi < 0.0 else r
         # NaN for a number not finite (0 * inf), where min and max might hide it
-        out[i] = math.copysign(r, yi) * (1.0 + 0.0 * xi + 0.0 * yi)
+        out[i] = atan2(yi, xi) * (1.0 + 0.0 * xi + 0.0 * yi)
 
 
 @jit

@@ -1,0 +1,207 @@
+"""The scripted evader's steering (``twocars.policies.SeekPoint.batch``) without libm where
+the answer is certain.
+
+``SeekPoint`` replans its shortest CS path (``twocars.dubins.best_cs_inside_batch``) at
+every step, and its steering is a full turn (+-1) or straight on (0) for 99% of poses
+(``docs/batched_step.md``); the in-between steering, the last step of a turn, needs the arc's
+exact angle. The path's sines, cosines, arccosines and arctangents are libm's, one number
+at a time without AVX-512: 1 ms for 4096 poses on the 2-core machines, more than half of
+the Gymnasium vector env's own cost (measured). ``steer`` computes them by polynomials
+instead, with every quantity the exact path compares (the centres, the tangent points, the
+arcs' angles, the lengths, the circle's extreme points) and a margin far above their
+polynomials' errors (``MARGIN``); where every comparison clears its margin, the exact path
+makes the same choices, so its steering is the same +-1 or 0, bit for bit. The other poses
+(the in-between steering, a comparison within its margin, a target on a turning circle, a
+number not finite) take the exact path. ``tests/test_fused.py`` checks the steering on
+millions of poses and games.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from twocars.fused.arctan import atan2 as _atan2
+from twocars.fused.numbers import TAU, inline, jit
+
+MARGIN = 1e-9
+"""A comparison is settled here when its two sides differ by more than this, in radians or
+pixels (the game's numbers: headings, poses of a few hundred pixels, radii of tens). The
+polynomials' errors, carried through the path's arithmetic, stay below 1e-12 there; a
+target within a millionth of a turning circle's radius (where the arccosine's slope grows
+without bound) goes to the exact path."""
+
+_INV_TAU = 1.0 / TAU
+_HALF_PI = math.pi / 2
+_THREE_HALF_PI = 3 * math.pi / 2
+_PIO2_HI = 1.5707963267948966  # pi / 2 = _PIO2_HI + _PIO2_LO to 1e-33
+_PIO2_LO = 6.123233995736766e-17
+_SIN = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(10))  # to r^19
+_COS = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(10))  # to r^18
+
+
+@inline
+def _sin_cos(theta: float) -> tuple[float, float]:
+    """sin and cos of |theta| <= a few turns, to about 1e-16 (Taylor series on [-pi/4, pi/4]
+    after a reduction by quarter turns). No branch: SIMD code in a loop."""
+    k = math.floor(theta / _HALF_PI + 0.5)
+    r = (theta - k * _PIO2_HI) - k * _PIO2_LO
+    r2 = r * r
+    s0, s1, s2, s3, s4, s5, s6, s7, s8, s9 = _SIN
+    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = _COS
+    s = r * (
+        s0
+        + r2
+        * (
+            s1
+            + r2
+            * (s2 + r2 * (s3 + r2 * (s4 + r2 * (s5 + r2 * (s6 + r2 * (s7 + r2 * (s8 + r2 * s9)))))))
+        )
+    )
+    c = c0 + r2 * (
+        c1
+        + r2
+        * (c2 + r2 * (c3 + r2 * (c4 + r2 * (c5 + r2 * (c6 + r2 * (c7 + r2 * (c8 + r2 * c9)))))))
+    )
+    q = int(k) & 3  # the quarter turns: sin = (s, c, -s, -c)[q], cos = (c, -s, -c, s)[q]
+    odd = (q & 1) == 1
+    sin_sign = -1.0 if (q & 2) == 2 else 1.0
+    cos_sign = -1.0 if ((q + 1) & 2) == 2 else 1.0
+    return (c if odd else s) * sin_sign, (s if odd else c) * cos_sign
+
+
+@jit
+def _sines(theta: np.ndarray, sin_cos: np.ndarray) -> None:
+    """The first pass (SIMD code): each pose's sin and cos into ``sin_cos[0:2]``."""
+    for k in range(len(theta)):
+        sin_cos[0, k], sin_cos[1, k] = _sin_cos(theta[k])
+
+
+@jit
+def _circle(
+    x: np.ndarray, y: np.ndarray, sin_cos: np.ndarray, radius: float, sigma: float,
+    tx: float, ty: float, part: np.ndarray,
+) -> None:  # fmt: skip
+    """The second pass, for the turn ``sigma``, with no branch (SIMD code): the turning
+    circle's centre cx, cy, the target seen from it dx, dy, dc2 and the tangent's final
+    heading beta - sigma (gamma - pi / 2), into ``part[0:6]``
+    (``twocars.dubins.best_cs_inside_batch``'s steps; arccos(u) = atan2(sqrt(1 - u^2), u))."""
+    for k in range(len(x)):
+        cx = x[k] - (sigma * radius) * sin_cos[0, k]
+        cy = y[k] + (sigma * radius) * sin_cos[1, k]
+        dx, dy = tx - cx, ty - cy
+        dc2 = dx * dx + dy * dy
+        u = min(radius / math.sqrt(dc2), 1.0)
+        gamma = _atan2(math.sqrt((1.0 - u) * (1.0 + u)), u)
+        part[0, k], part[1, k], part[2, k], part[3, k], part[4, k] = cx, cy, dx, dy, dc2
+        part[5, k] = _atan2(dy, dx) - sigma * (gamma - _HALF_PI)
+
+
+@inline
+def _clear(a: float, b: float) -> bool:
+    """a and b differ by more than ``MARGIN``: a comparison of them is settled."""
+    return abs(a - b) > MARGIN
+
+
+@inline
+def _turn(v: float) -> tuple[float, bool]:
+    """``twocars.dubins._mod_tau``(v), and whether v is clear of a multiple of TAU (so the
+    exact value takes the same turn)."""
+    m = v - TAU * np.floor(v * _INV_TAU)
+    return m, _clear(m, 0.0) & _clear(m, TAU)
+
+
+def steer(
+    x: np.ndarray, y: np.ndarray, theta: np.ndarray, radius: float, tx: float, ty: float,
+    rect: np.ndarray, step: float, out: np.ndarray,
+) -> int:  # fmt: skip
+    """``SeekPoint.batch``'s steering of each pose (1-d float64 arrays) into ``out`` where
+    it is settled (+-1 or 0), NaN where the exact path must decide; returns how many are
+    NaN."""
+    n = len(x)
+    sin_cos, part = np.empty((2, n)), np.empty((6, n))
+    _sines(theta, sin_cos)
+    paths = np.empty((2, 2, n))  # (length, alpha) of each turn
+    flags = np.empty((2, 2, n), dtype=np.bool_)  # (inside, settled) of each turn
+    for s, sigma in enumerate((1.0, -1.0)):
+        _circle(x, y, sin_cos, radius, sigma, tx, ty, part)
+        _path(part, theta, radius, sigma, rect, paths[s], flags[s])
+    return _choose(x, y, theta, step, paths, flags, out)
+
+
+@jit
+def _path(
+    part: np.ndarray, theta: np.ndarray, radius: float, sigma: float, rect: np.ndarray,
+    path: np.ndarray, flag: np.ndarray,
+) -> None:  # fmt: skip
+    """The third pass, for the turn ``sigma``, with no branch (SIMD code): its length and
+    arc (``twocars.fused.dubins._paths``' numbers), whether it stays inside the arena, and
+    whether each comparison that decided those is settled (``MARGIN``)."""
+    x0, y0, x1, y1 = rect[0], rect[1], rect[2], rect[3]
+    r2 = radius * radius
+    for k in range(len(theta)):  # & rather than and: no branch
+        cx, cy, dx, dy, dc2 = part[0, k], part[1, k], part[2, k], part[3, k], part[4, k]
+        th = theta[k]
+        dc = math.sqrt(dc2)
+        feasible = dc >= radius
+        # settled, and clear of a target on the circle, where the arccosine's slope grows
+        ok = _clear(dc, radius) & ((dc - radius > 1e-6 * radius) | (dc < radius))
+        alpha, clear = _turn(sigma * (part[5, k] - th))
+        ok &= clear & _clear(alpha, TAU - 1e-9)
+        alpha = 0.0 if alpha > TAU - 1e-9 else alpha
+        rest = dc2 - r2
+        straight = math.sqrt(rest if rest > 0.0 else 0.0)
+        scale = radius / dc2
+        ex = cx + scale * (radius * dx + sigma * straight * dy)
+        ey = cy + scale * (radius * dy - sigma * straight * dx)
+        right, top, left, bottom = cx + radius, cy + radius, cx - radius, cy - radius
+        ok &= _clear(ex, x0) & _clear(ex, x1) & _clear(ey, y0) & _clear(ey, y1)
+        ok &= _clear(cx, x0) & _clear(cx, x1) & _clear(cy, y0) & _clear(cy, y1)
+        ok &= _clear(right, x0) & _clear(right, x1) & _clear(left, x0) & _clear(left, x1)
+        ok &= _clear(top, y0) & _clear(top, y1) & _clear(bottom, y0) & _clear(bottom, y1)
+        inside = feasible & (x0 <= ex) & (ex <= x1) & (y0 <= ey) & (ey <= y1)
+        x_in, y_in = (x0 <= cx) & (cx <= x1), (y0 <= cy) & (cy <= y1)
+        lo = th - sigma * _HALF_PI  # the start's angle; the end's turning right
+        lo = lo - alpha if sigma < 0 else lo
+        # each extreme point of the circle in the arena, or not swept by the arc
+        e0, c0 = _turn(0.0 - lo)
+        e1, c1 = _turn(_HALF_PI - lo)
+        e2, c2 = _turn(math.pi - lo)
+        e3, c3 = _turn(_THREE_HALF_PI - lo)
+        ok &= c0 & c1 & c2 & c3
+        ok &= _clear(e0, alpha) & _clear(e1, alpha) & _clear(e2, alpha) & _clear(e3, alpha)
+        inside &= (e0 > alpha) | ((x0 <= right) & (right <= x1) & y_in)
+        inside &= (e1 > alpha) | (x_in & (y0 <= top) & (top <= y1))
+        inside &= (e2 > alpha) | ((x0 <= left) & (left <= x1) & y_in)
+        inside &= (e3 > alpha) | (x_in & (y0 <= bottom) & (bottom <= y1))
+        path[0, k] = radius * alpha + straight if feasible else np.inf
+        path[1, k] = alpha
+        flag[0, k] = inside
+        flag[1, k] = ok
+
+
+@jit
+def _choose(
+    x: np.ndarray, y: np.ndarray, theta: np.ndarray, step: float, paths: np.ndarray,
+    flags: np.ndarray, out: np.ndarray,
+) -> int:  # fmt: skip
+    """The last pass: the path the exact one takes (an arc inside first, then the shorter)
+    and its steering, where every comparison is settled."""
+    unsettled = 0
+    for k in range(len(x)):
+        la, aa, lb, ab = paths[0, 0, k], paths[0, 1, k], paths[1, 0, k], paths[1, 1, k]
+        ia, ib = flags[0, 0, k], flags[1, 0, k]
+        ok = flags[0, 1, k] & flags[1, 1, k]
+        ok &= (abs(x[k]) < 1e12) & (abs(y[k]) < 1e12) & (abs(theta[k]) < 100.0)  # finite
+        ok &= (ia != ib) | (la == np.inf) | (lb == np.inf) | _clear(la, lb)
+        take_b = (lb < la) if ia == ib else ib
+        alpha = ab if take_b else aa
+        if ok & (alpha < 1e-6) & _clear(alpha, 1e-6):
+            out[k] = 0.0
+        elif ok & (alpha >= step) & _clear(alpha, step):
+            out[k] = -1.0 if take_b else 1.0
+        else:
+            out[k] = np.nan
+            unsettled += 1
+    return unsettled
