@@ -119,10 +119,15 @@ def best_cs_inside_batch(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``twocars.dubins.best_cs_inside_batch``, the same numbers: (length, sigma, alpha,
     inside) arrays."""
-    x, y, theta = (  # one pose per entry (the kernels read them as flat arrays)
-        np.ascontiguousarray(v, dtype=np.float64).reshape(-1)
-        for v in np.broadcast_arrays(x, y, theta)
-    )
+    flat = all(  # the common case (a few rows of an evader's poses): no broadcast's cost
+        isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype == np.float64 and v.flags.c_contiguous
+        for v in (x, y, theta)
+    ) and len(x) == len(y) == len(theta)
+    if not flat:  # one pose per entry (the kernels read them as flat arrays)
+        x, y, theta = (
+            np.ascontiguousarray(v, dtype=np.float64).reshape(-1)
+            for v in np.broadcast_arrays(x, y, theta)
+        )
     parts = np.empty((2, 6, len(x)))
     _centres(x, y, np.sin(theta), np.cos(theta), float(radius), float(tx), float(ty), parts)
     with np.errstate(invalid="ignore", divide="ignore"):

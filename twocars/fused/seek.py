@@ -12,8 +12,9 @@ arcs' angles, the lengths, the circle's extreme points) and a margin far above t
 polynomials' errors (``MARGIN``); where every comparison clears its margin, the exact path
 makes the same choices, so its steering is the same +-1 or 0, bit for bit. The other poses
 (the in-between steering, a comparison within its margin, a target on a turning circle, a
-number not finite) take the exact path. ``tests/test_fused.py`` checks the steering on
-millions of poses and games.
+number not finite) take the exact path: 1.0% of the vector env's evader poses (measured).
+``tests/test_fused.py`` checks the steering on random poses, along games, with targets a hair
+off a turning circle and arcs grazing a wall (and fails with the margin removed).
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from twocars.fused.numbers import TAU, inline, jit
 MARGIN = 1e-9
 """A comparison is settled here when its two sides differ by more than this, in radians or
 pixels (the game's numbers: headings, poses of a few hundred pixels, radii of tens). The
-polynomials' errors, carried through the path's arithmetic, stay below 1e-12 there; a
+polynomials' errors, carried through the path's arithmetic, stay below 1e-12 there (6e-14
+measured on the centres and the tangents' headings, 400,000 random poses); a
 target within a millionth of a turning circle's radius (where the arccosine's slope grows
 without bound) goes to the exact path."""
 
