@@ -146,7 +146,9 @@ def steer_many(
                 out[rows, i] = policy.batch_clocked(obs[rows, i], rows, steps[rows])
             continue
         if hasattr(policy, "batch"):  # a law with an array version (twocars.policies)
-            if len(rows):
+            if len(rows) == obs.shape[0]:  # every game's car: a view, not a copy
+                out[:, i] = policy.batch(obs[:, i])
+            elif len(rows):
                 out[rows, i] = policy.batch(obs[rows, i])
             continue
         for a in rows:

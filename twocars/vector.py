@@ -110,8 +110,11 @@ class SingleAgentVectorEnv(VectorEnv):
         self.learner = learner
         others = scripted_policies(self.config, learner, policies)
         self._car = self.config.agents.index(learner)
-        self._rest = [k for k, a in enumerate(self.config.agents) if a != learner]
-        self._laws = [others[self.config.agents[k]] for k in self._rest]
+        rest = [k for k, a in enumerate(self.config.agents) if a != learner]
+        self._laws = [others[self.config.agents[k]] for k in rest]
+        # the other cars' columns: a slice where they are consecutive (views, not copies)
+        contiguous = rest == list(range(rest[0], rest[-1] + 1)) if rest else False
+        self._rest: list[int] | slice = slice(rest[0], rest[-1] + 1) if contiguous else rest
         self.num_envs = int(num_envs)
         self.game = BatchGame(self.config, self.num_envs)
         low, high = bounds(self.config)
