@@ -399,3 +399,30 @@ def test_the_settled_evader_steering_is_the_exact_paths(scale):
     x, y, theta = (obs[:, int(k)].astype(np.float64) for k in index("x", "y", "heading"))
     exact = law_scaled._exact(x, y, theta, radius, step)
     assert np.array_equal(law_scaled.batch(obs), exact)  # the law: settled and exact rows
+
+
+def test_the_vector_envs_games_are_the_same_with_the_evader_settled_or_exact(monkeypatch):
+    """The Gymnasium vector env's games with ``twocars.fused.seek`` and with every evader
+    pose sent to the exact paths: the same observations, rewards and ends, bit for bit."""
+    import gymnasium
+
+    from twocars.fused import seek
+
+    def play() -> list:
+        env = gymnasium.make_vec(
+            "twocars/Pursuer-v0", num_envs=64, vectorization_mode="vector_entry_point"
+        )
+        obs, _ = env.reset(seed=4)
+        rng = np.random.default_rng(4)
+        record = [obs]
+        for _ in range(400):
+            obs, reward, term, trunc, _ = env.step(rng.uniform(-1, 1, (64, 1)).astype(np.float32))
+            record += [obs, reward, term, trunc]
+        env.close()
+        return record
+
+    settled = play()
+    monkeypatch.setattr(seek, "_choose", lambda x, y, theta, step, paths, flags, out: (
+        out.fill(np.nan), len(x))[1])  # fmt: skip
+    exact = play()
+    assert all(np.array_equal(a, b) for a, b in zip(settled, exact, strict=True))
