@@ -66,6 +66,29 @@ def test_compiled_step_plays_the_numpy_games_bit_for_bit(kwargs, angles):
         assert np.array_equal(a, b, equal_nan=True), k
 
 
+@pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2}])
+def test_the_numpy_steps_angles_are_libms_where_its_arctan2_is_not(kwargs, monkeypatch):
+    """On AVX-512 machines numpy's ``arctan2`` is SIMD code a few ulps from libm's; the
+    numpy step recomputes by libm the angles whose float32 it could change
+    (``batch_numpy.libm_angles``). Played with an ``arctan2`` off by 1e-10 (relative), which
+    changes a float32 angle in about 1% of calls, and the bound widened to match, the numpy
+    step still plays the compiled step's games bit for bit."""
+    from twocars import batch_numpy
+    from twocars.observation import ARRAY
+
+    def off(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+        a = np.arctan2(y, x)
+        return a * (1.0 + 2.0**-33 * np.sign(np.sin(1e4 * a)))  # +-1.2e-10, deterministic
+
+    cfg = twocars.make_config(**kwargs)
+    compiled = _play(cfg, True, False, steps=300)
+    monkeypatch.setattr(batch_numpy, "ARRAY", ARRAY._replace(atan2=off))
+    monkeypatch.setattr(batch_numpy, "ARCTAN2_ULPS", 2**21)
+    numpy_record = _play(cfg, False, False, steps=300)
+    for k, (a, b) in enumerate(zip(numpy_record, compiled, strict=True)):
+        assert np.array_equal(a, b, equal_nan=True), k
+
+
 def test_compiled_step_refuses_non_finite_steering_and_keeps_the_state():
     game = BatchGame(twocars.make_config(), 4, compiled=True)
     game.reset(rng=np.random.default_rng(0))

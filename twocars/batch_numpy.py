@@ -10,12 +10,13 @@ into float32 (``pack``), the distances the rewards compare (``pair_distance``,
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from twocars import rules
-from twocars.observation import ARRAY, index, relative
+from twocars.observation import ARRAY, index, relative, wrap_array
 from twocars.rewards import evader_progress, reinforcement
 from twocars.series import half_turn
 
@@ -23,6 +24,11 @@ if TYPE_CHECKING:
     from twocars.batch import BatchGame
 
 _D, _TD = (int(k) for k in index("distance", "target_distance"))
+_EPS, _X_REL, _Y_REL, _T_ANGLE = (int(k) for k in index("eps", "x_rel", "y_rel", "target_angle"))
+
+ARCTAN2_ULPS = 8
+"""How far numpy's ``arctan2`` may be from libm's, in ulps, with a margin: it is libm's on
+most machines, and SIMD code within 4 ulps on AVX-512 ones (numpy's SVML loops)."""
 
 
 def advance(
@@ -90,11 +96,42 @@ def kernel(game: BatchGame, rows: Any = slice(None)) -> list[np.ndarray]:
     def opp(values: np.ndarray) -> np.ndarray:
         return opponents(game, values, rows)
 
-    return list(relative(
+    values = list(relative(
         x, y, heading, game._speed[rows], game.turn[rows], opp(x), opp(y), opp(heading),
         game._opp_speed[rows], game.config.target, game._rate_max, game.config.car_radius,
         xp=ARRAY, trig=(cos, sin, opp(cos), opp(sin)), opponents=opp,
     ))  # fmt: skip
+    libm_angles(values, x, y, heading, game.config.target)
+    return values
+
+
+def _near_edge(v: np.ndarray, error: Any) -> np.ndarray:
+    """Where a value within ``error`` of ``v`` may round to another float32 (or sign)."""
+    lo, hi = v - error, v + error
+    return (lo.astype(np.float32) != hi.astype(np.float32)) | ((lo < 0.0) != (hi < 0.0))
+
+
+def libm_angles(
+    values: list[np.ndarray],
+    x: np.ndarray,
+    y: np.ndarray,
+    heading: np.ndarray,
+    target: tuple[float, float] | None,
+) -> None:
+    """eps and the target's angle recomputed by libm's ``math.atan2`` where numpy's value
+    lies within ``ARCTAN2_ULPS`` of a float32's rounding edge (rare): the float32
+    observations are then the single env's and the compiled step's on every machine, also
+    where numpy's ``arctan2`` is not libm's (``twocars.fused.arctan``)."""
+    eps, x_rel, y_rel = values[_EPS], values[_X_REL], values[_Y_REL]
+    for i in map(tuple, np.argwhere(_near_edge(eps, ARCTAN2_ULPS * np.spacing(np.abs(eps))))):
+        eps[i] = math.atan2(-x_rel[i], y_rel[i])
+    if target is None:
+        return
+    tx, ty = target
+    t_angle = values[_T_ANGLE]  # atan2's error, up to its ulps of pi, and wrap's edge
+    near = _near_edge(t_angle, ARCTAN2_ULPS * np.spacing(math.pi))
+    for i in map(tuple, np.argwhere(near | (np.abs(t_angle) > math.pi - 1e-6))):
+        t_angle[i] = wrap_array(heading[i] - math.atan2(ty - y[i], tx - x[i]))
 
 
 def opponents(game: BatchGame, values: np.ndarray, rows: Any = slice(None)) -> np.ndarray:
