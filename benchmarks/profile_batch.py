@@ -50,7 +50,11 @@ NUMPY_PARTS = {
 VECTOR_PARTS = {
     "the batched step (BatchGame.step)": ("batch.py", "step"),
     "scripted evader (steer_many)": ("policies.py", "steer_many"),
-    "its Dubins paths (best_cs_inside_batch)": ("dubins.py", "best_cs_inside_batch"),
+    "its steering settled without libm (fused.seek.steer)": ("seek.py", "steer"),
+    "its exact Dubins paths, the rest (best_cs_inside_batch)": (
+        "dubins.py",
+        "best_cs_inside_batch",
+    ),
     "restarts (reset_poses)": ("batch.py", "reset_poses"),
     "infos": ("vector.py", "_infos"),
 }
