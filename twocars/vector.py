@@ -227,7 +227,7 @@ class SingleAgentVectorEnv(VectorEnv):
         pose = np.stack([game.x[:, car], game.y[:, car], game.heading[:, car]], axis=1)
         point = pose[:, :2].copy()
         if car < game.n_p:  # a pursuer's capture: the evader's position, as the single env
-            captured = code == CAPTURED
+            captured = np.flatnonzero(code == CAPTURED)  # few: cheaper than a mask's copy
             point[captured] = game.capture_point[captured]
         infos: dict[str, Any] = {
             "pose": pose,
