@@ -30,9 +30,9 @@ MARGIN = 1e-9
 """A comparison is settled here when its two sides differ by more than this, in radians or
 pixels (the game's numbers: headings, poses of a few hundred pixels, radii of tens). The
 polynomials' errors, carried through the path's arithmetic, stay below 1e-12 there (6e-14
-measured on the centres and the tangents' headings, 400,000 random poses); a
-target within a millionth of a turning circle's radius (where the arccosine's slope grows
-without bound) goes to the exact path."""
+measured on the centres and the tangents' headings over 400,000 random poses). A target
+within a millionth of a turning circle's radius, where the arccosine's slope grows without
+bound, goes to the exact path."""
 
 _INV_TAU = 1.0 / TAU
 _HALF_PI = math.pi / 2
@@ -44,28 +44,28 @@ _COS = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(10))  # to r^18
 
 
 @inline
+def _horner10(z: float, c: tuple[float, ...]) -> float:
+    """c[0] + c[1] z + ... + c[9] z^9, by Horner's rule."""
+    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = c
+    p = c8 + z * c9
+    p = c7 + z * p
+    p = c6 + z * p
+    p = c5 + z * p
+    p = c4 + z * p
+    p = c3 + z * p
+    p = c2 + z * p
+    p = c1 + z * p
+    return c0 + z * p
+
+
+@inline
 def _sin_cos(theta: float) -> tuple[float, float]:
     """sin and cos of |theta| <= a few turns, to about 1e-16 (Taylor series on [-pi/4, pi/4]
     after a reduction by quarter turns). No branch: SIMD code in a loop."""
     k = math.floor(theta / _HALF_PI + 0.5)
     r = (theta - k * _PIO2_HI) - k * _PIO2_LO
     r2 = r * r
-    s0, s1, s2, s3, s4, s5, s6, s7, s8, s9 = _SIN
-    c0, c1, c2, c3, c4, c5, c6, c7, c8, c9 = _COS
-    s = r * (
-        s0
-        + r2
-        * (
-            s1
-            + r2
-            * (s2 + r2 * (s3 + r2 * (s4 + r2 * (s5 + r2 * (s6 + r2 * (s7 + r2 * (s8 + r2 * s9)))))))
-        )
-    )
-    c = c0 + r2 * (
-        c1
-        + r2
-        * (c2 + r2 * (c3 + r2 * (c4 + r2 * (c5 + r2 * (c6 + r2 * (c7 + r2 * (c8 + r2 * c9)))))))
-    )
+    s, c = r * _horner10(r2, _SIN), _horner10(r2, _COS)
     q = int(k) & 3  # the quarter turns: sin = (s, c, -s, -c)[q], cos = (c, -s, -c, s)[q]
     odd = (q & 1) == 1
     sin_sign = -1.0 if (q & 2) == 2 else 1.0
