@@ -345,13 +345,18 @@ def test_the_observations_arctangents_are_libms_rounded_to_float32():
     assert rel.max() < arctan.ERROR / 100
     assert np.isnan(series[~finite]).all()  # what the bound cannot settle goes to libm
 
-    eps = np.empty(len(y), dtype=np.float32)
-    arctan.eps32_many(y, x, eps)
-    assert np.array_equal(eps.view(np.int32), exact.astype(np.float32).view(np.int32))
+    # through the step's own kernel (``fused.bearings``): one car per row, eps of (y, x)
+    # and the target's angle of the same (y, x) from a random heading
+    from twocars.fused.observe import EPS, T_ANGLE
+
     heading = rng.uniform(-3 * np.pi, 3 * np.pi, len(y))
     heading[:1000] = exact[:1000] + np.pi  # wrap's edge: heading - atan2 near +-pi
-    angle = np.empty(len(y), dtype=np.float32)
-    arctan.bearing32_many(heading, y, x, angle)
+    args = np.empty((6, len(y), 1))
+    args[0, :, 0], args[1, :, 0], args[2, :, 0], args[3, :, 0] = y, y, x, x
+    obs = np.zeros((len(y), 1, twocars.observation.SIZE), dtype=np.float32)
+    fused.bearings(np.arange(len(y)), heading[:, None], True, obs, args)
+    eps, angle = obs[:, 0, EPS], obs[:, 0, T_ANGLE]
+    assert np.array_equal(eps.view(np.int32), exact.astype(np.float32).view(np.int32))
     want = wrap_array(heading - exact).astype(np.float32)
     assert np.array_equal(angle.view(np.int32), want.view(np.int32))
 

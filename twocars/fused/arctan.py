@@ -81,6 +81,12 @@ def atan2_series(y: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
         out[i] = atan2(yi, xi) * (1.0 + 0.0 * xi + 0.0 * yi)
 
 
+@inline
+def _one_float32(lo: float, hi: float) -> bool:
+    """lo and hi round to one float32, of one sign (no branch)."""
+    return (np.float32(lo) == np.float32(hi)) & ((lo < 0.0) == (hi < 0.0))
+
+
 @jit
 def round32(
     r: np.ndarray, heading: np.ndarray, n_eps: int, value: np.ndarray, settled: np.ndarray
@@ -92,15 +98,13 @@ def round32(
     for q in range(n_eps):
         v = r[q]
         e = ERROR * abs(v)
-        lo, hi = v - e, v + e
         value[q] = np.float32(v)
-        settled[q] = (np.float32(lo) == np.float32(hi)) & ((lo < 0.0) == (hi < 0.0))
+        settled[q] = _one_float32(v - e, v + e)
     for q in range(n_eps, len(r)):
         v, h = r[q], heading[q - n_eps]
         e = ERROR * abs(v)
-        lo, hi = wrap(h - (v + e)), wrap(h - (v - e))
         value[q] = np.float32(wrap(h - v))
-        settled[q] = (np.float32(lo) == np.float32(hi)) & ((lo < 0.0) == (hi < 0.0))
+        settled[q] = _one_float32(wrap(h - (v + e)), wrap(h - (v - e)))
 
 
 @inline
@@ -113,27 +117,3 @@ def libm_eps32(y: float, x: float) -> np.float32:
 def libm_bearing32(heading: float, y: float, x: float) -> np.float32:
     """float32(wrap(heading - math.atan2(y, x)))."""
     return np.float32(wrap(heading - math.atan2(y, x)))
-
-
-@jit
-def eps32_many(y: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-    """float32(math.atan2(y, x)) of 1-d arrays by the series (for the tests)."""
-    r = np.empty(len(y))
-    atan2_series(y, x, r)
-    settled = np.empty(len(y), dtype=np.bool_)
-    round32(r, r, len(y), out, settled)
-    for i in range(len(y)):
-        if not settled[i]:
-            out[i] = libm_eps32(y[i], x[i])
-
-
-@jit
-def bearing32_many(h: np.ndarray, y: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:
-    """float32(wrap(h - math.atan2(y, x))) of 1-d arrays by the series (for the tests)."""
-    r = np.empty(len(y))
-    atan2_series(y, x, r)
-    settled = np.empty(len(y), dtype=np.bool_)
-    round32(r, h, 0, out, settled)
-    for i in range(len(y)):
-        if not settled[i]:
-            out[i] = libm_bearing32(h[i], y[i], x[i])
