@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping, Sequence
-from typing import Any, cast
+from typing import Any, ClassVar, cast
 
 import gymnasium as gym
 import numpy as np
@@ -63,6 +63,7 @@ from twocars.observation import NAMES, SIZE, Normalizer, bounds
 from twocars.policies import Policy
 from twocars.single_agent import SingleAgentView
 from twocars.starts import Start
+from twocars.wrappers import Corrections, CycleStarts
 
 __all__ = [
     "ACTIVATIONS",
@@ -93,20 +94,6 @@ class Scaled(gym.ObservationWrapper):
         return self._normalize(obs)
 
 
-class CycleStarts(gym.Wrapper):
-    """Resets to the next of a list of starts (then the env's own sampler once used up)."""
-
-    def __init__(self, env: gym.Env, starts: Sequence[Start]) -> None:
-        super().__init__(env)
-        self.starts, self._next = list(starts), 0
-
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        if self._next < len(self.starts) and not (options and "initial_state" in options):
-            options = {**(options or {}), "initial_state": self.starts[self._next]}
-            self._next += 1
-        return self.env.reset(seed=seed, options=options)
-
-
 def _curve_callback(report: TrainingReport, clock: Checkpoints, count_games: bool) -> Any:
     """An SB3 callback feeding ``clock`` the env-steps played after every step of the
     envs and, if ``count_games``, counting the games finished into ``report``."""
@@ -130,8 +117,8 @@ class PPOAgent(Agent):
     name = "ppo"
     training = "own"  # SB3's loop
     batched = True
-    benchmark_roles = ("pursuer", "evader")  # it learns either side
-    converged = Converged(
+    benchmark_roles: ClassVar[tuple[str, ...]] = ("pursuer", "evader")  # it learns either side
+    converged: ClassVar[Converged | None] = Converged(
         env_steps=1_000_000,
         hyperparameters={
             "n_envs": 64,
@@ -224,19 +211,20 @@ class PPOAgent(Agent):
     def _make_vec_env(self, opponents: Mapping[str, Policy] | None, starts: Sequence[Start]):
         from stable_baselines3.common.vec_env import DummyVecEnv
 
-        learner = f"{self.role}_0"
-        n = self.n_envs
+        learner, n, cfg, base = f"{self.role}_0", self.n_envs, self._train_config, self.base_law()
         if self.vec_env == "batched":
             from twocars.sb3 import BatchedVecEnv
 
             return BatchedVecEnv(
-                n, self._train_config, seed=self.seed_value or 0, learner=learner, policies=opponents,
-                starts=starts, scale=self._normalizer(),
+                n, cfg, seed=self.seed_value or 0, learner=learner, policies=opponents,
+                starts=starts, scale=self._normalizer(), base=base,
             )  # fmt: skip
 
         def make(k: int):
             def thunk() -> gym.Env:
-                view = SingleAgentView(learner, policies=opponents, config=self._train_config)
+                view: gym.Env = SingleAgentView(learner, policies=opponents, config=cfg)
+                if base is not None:
+                    view = Corrections(view, base)
                 wrapped = CycleStarts(view, starts[k::n])
                 return Scaled(wrapped, self._normalizer())
 
@@ -284,6 +272,11 @@ class PPOAgent(Agent):
         report.env_steps = int(self.model.num_timesteps)
         report.wall_time_s = clock.elapsed()
         return report
+
+    def base_law(self) -> Any:
+        """The law the actions correct (None: PPO steers on its own; a residual policy's
+        fixed law, ``baselines.ppo_residual``)."""
+        return None
 
     def _normalizer(self) -> Normalizer:
         """The observation map of training: the agent's centre and half-widths (as ``act``)."""

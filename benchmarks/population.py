@@ -30,7 +30,13 @@ from twocars.io import write_json_atomic
 from twocars.policies import Policy, default_evader
 from twocars.starts import Start
 
-PPO_PURSUER: dict[str, Any] = {**dict(PPOAgent.converged.hyperparameters), "steps_per_game": 1}
+_TRACK = PPOAgent.converged
+FIRST_STEPS = _TRACK.env_steps if _TRACK else 1_000_000
+"""Round 0's env-steps against the scripted evader: the converged track's."""
+PPO_PURSUER: dict[str, Any] = {
+    **dict(_TRACK.hyperparameters if _TRACK else {}),
+    "steps_per_game": 1,
+}
 """The population-trained pursuer: the converged track's PPO (``baselines.ppo``)."""
 
 
@@ -39,12 +45,13 @@ def population(
     rounds: int = 3,
     seed: int = 0,
     pursuer_steps: int = 300_000,
-    first_steps: int = PPOAgent.converged.env_steps if PPOAgent.converged else 1_000_000,
+    first_steps: int = FIRST_STEPS,
     ppo_steps: int = 1_000_000,
     n_eval: int = 300,
     search: SearchBudget | None = None,
     n_plan: int = 512,
     reference: str = "pn",
+    pursuer_kind: str = "ppo",
 ) -> dict[str, Any]:
     """A pursuer trained against a growing population of best responses (PSRO-style): round
     0 trains a PPO pursuer (the converged track's settings, ``first_steps``) against the
@@ -57,7 +64,9 @@ def population(
     planned on or trained from) against the scripted evader and against the round's best
     response (the stronger of a PPO one and a planner searched on those starts), beside
     ``reference``'s (a fixed law) against its own planner on the same starts; writes
-    ``population.json`` (after every round) and the pursuer."""
+    ``population.json`` (after every round) and the pursuer. ``pursuer_kind`` "ppo_residual"
+    trains PPO's correction to pn instead (``baselines.ppo_residual``: round 0 is pn's play
+    plus what ``first_steps`` against the scripted evader change)."""
     config = make_config()
     accept = capturable_filter()
     held_out = draw_starts(config, n_eval, 7_000_000, accept)
@@ -72,12 +81,13 @@ def population(
     }
     print(f"{reference}: capture {reference_rates['scripted']:.3f} against the scripted "
           f"evader, {reference_rates['best_response']:.3f} against its planner")  # fmt: skip
-    result = {"seed": seed, "pursuer_steps": pursuer_steps, "ppo_steps": ppo_steps,
+    result = {"seed": seed, "pursuer": pursuer_kind, "first_steps": first_steps,
+              "pursuer_steps": pursuer_steps, "ppo_steps": ppo_steps,
               "n_eval": n_eval, "n_plan": n_plan,
               "reference": {"pursuer": reference, **reference_rates}}  # fmt: skip
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    pursuer = make_agent("ppo", config, **PPO_PURSUER)
+    pursuer = make_agent(pursuer_kind, config, **PPO_PURSUER)
     pursuer.seed(seed)
     pool: list[tuple[Policy, list[Start]]] = [(scripted, [])]
     rows = []
@@ -123,8 +133,12 @@ def summarise(out: str | Path) -> dict[str, Any]:
     results = [json.loads(p.read_text()) for p in found]
     if not results:
         raise FileNotFoundError(f"no seed*/population.json under {out}")
-    keys = ("pursuer_steps", "ppo_steps", "n_eval", "n_plan")
-    settings = {tuple(r[k] for k in keys) for r in results}
+    keys = ("pursuer", "first_steps", "pursuer_steps", "ppo_steps", "n_eval", "n_plan")
+    old = {
+        "pursuer": "ppo",
+        "first_steps": FIRST_STEPS,
+    }
+    settings = {tuple(r.get(k, old.get(k)) for k in keys) for r in results}
     if len(settings) > 1:
         raise ValueError(f"the seeds under {out} ran with different settings {keys}: {settings}")
     rounds = min(len(r["rounds"]) for r in results)
@@ -142,7 +156,7 @@ def summarise(out: str | Path) -> dict[str, Any]:
     summary = {
         "seeds": [r["seed"] for r in results], "reference": results[0]["reference"]["pursuer"],
         "reference_rates": reference, "rounds": per_round,
-        **{k: results[0][k] for k in keys},
+        **{k: results[0].get(k, old.get(k)) for k in keys},
     }  # fmt: skip
     write_json_atomic(Path(out) / "summary.json", summary)
     return summary

@@ -148,6 +148,9 @@ def test_a_crafted_sb3_zip_runs_no_code(tmp_path):
 @pytest.mark.parametrize("name", registry.available())  # every registered agent: a new one too
 def test_every_builtin_agent_saves_an_npz_read_without_pickle(tmp_path, name, ppo):
     agent = ppo if name == "ppo" else make_agent(name, CFG)
+    if isinstance(agent, PPOAgent) and agent.model is None:  # a PPO variant: one rollout
+        agent = make_agent(name, CFG, seed=0, **SMALL_PPO)
+        agent.train(0, {"evader_0": seek_target(CFG)}, starts=[twocars.PAPER_TEST_START] * 2)
     path = tmp_path / f"{name}.npz"
     agent.save(path)
     header, arrays = _parts(path)  # np.load(allow_pickle=False) reads it all

@@ -8,7 +8,10 @@ set on a time out. The other cars follow ``twocars.single_agent.scripted_policie
 at once). Games start from ``starts`` in order, then from the seeded sampler. With
 ``scale=True`` observations are mapped from their bounds to [-1, 1]
 (``twocars.observation.Normalizer``, as ``normalize=True`` in the Gymnasium views); with
-``scale=Normalizer(...)`` by that map instead (e.g. tighter spans for some entries). Needs
+``scale=Normalizer(...)`` by that map instead (e.g. tighter spans for some entries). With
+``base`` (a policy with ``batch``) the learner's actions are corrections: its car steers
+``clip(base.batch(obs) + action, -1, 1)``, ``obs`` its own unscaled observation (a residual
+policy, ``baselines.ppo_residual``). Needs
 stable-baselines3 (``pip install 'twocars[rl]'``).
 """
 
@@ -43,11 +46,15 @@ class BatchedVecEnv(VecEnv):
         policies: Mapping[str, Policy] | None = None,
         starts: Sequence[Start] = (),
         scale: bool | Normalizer = False,
+        base: Any = None,
     ) -> None:
         self.config = config if config is not None else make_config()
         others = scripted_policies(self.config, learner, policies)
         self.game = BatchGame(self.config, num_envs)
         self.learner = learner
+        if base is not None and not callable(getattr(base, "batch", None)):
+            raise TypeError(f"base must have an array version batch(rows), got {base!r}")
+        self._base = base
         self._car = self.config.agents.index(learner)
         low, high = bounds(self.config)
         if isinstance(scale, Normalizer):
@@ -82,6 +89,9 @@ class BatchedVecEnv(VecEnv):
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions, dtype=np.float64).reshape(self.num_envs)
+        if self._base is not None:  # a correction to the base law's steering
+            own = self._obs[:, self._car]
+            self._actions = np.clip(self._base.batch(own) + self._actions, -1.0, 1.0)
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         game, car = self.game, self._car

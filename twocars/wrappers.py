@@ -1,7 +1,9 @@
-"""Wrappers: a discrete steering set for tabular and DQN users."""
+"""Wrappers: a discrete steering set for tabular and DQN users; games from a list of starts;
+actions as corrections to a fixed law (residual policies)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -9,6 +11,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils.wrappers import BaseParallelWrapper, BaseWrapper
+
+from twocars.starts import Start
 
 
 def steering_levels(n: int) -> np.ndarray:
@@ -92,3 +96,44 @@ class DiscreteSteeringAEC(_DiscreteSpaces, BaseWrapper):
     def step(self, action: Any) -> None:
         who = repr(self.env.agent_selection)
         self.env.step(None if action is None else _level(self.levels, action, who))
+
+
+class CycleStarts(gym.Wrapper):
+    """Resets to the next of a list of starts (then the env's own sampler once used up)."""
+
+    def __init__(self, env: gym.Env, starts: Sequence[Start]) -> None:
+        super().__init__(env)
+        self.starts, self._next = list(starts), 0
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        if self._next < len(self.starts) and not (options and "initial_state" in options):
+            options = {**(options or {}), "initial_state": self.starts[self._next]}
+            self._next += 1
+        return self.env.reset(seed=seed, options=options)
+
+
+class Corrections(gym.Wrapper):
+    """Actions as corrections to a fixed law: the car steers ``clip(base(obs) + action, -1,
+    1)``, ``obs`` the last observation the wrapped Gymnasium view returned (unscaled: wrap
+    before any observation scaling). A residual policy learns through it; its zero action
+    is the law itself (``baselines.ppo_residual``; ``twocars.sb3.BatchedVecEnv(base=...)``
+    on batched arenas)."""
+
+    def __init__(self, env: gym.Env, base: Any) -> None:
+        if not callable(base):
+            raise TypeError(f"base must be a steering law obs -> float, got {base!r}")
+        super().__init__(env)
+        self.base = base
+        self._obs: np.ndarray | None = None
+
+    def reset(self, **kwargs: Any) -> Any:
+        self._obs, info = self.env.reset(**kwargs)
+        return self._obs, info
+
+    def step(self, action: Any) -> Any:
+        if self._obs is None:
+            raise RuntimeError("Corrections.step before reset")
+        steer = np.clip(float(self.base(self._obs)) + np.asarray(action, np.float64), -1.0, 1.0)
+        obs, reward, terminated, truncated, info = self.env.step(steer.astype(np.float32))
+        self._obs = obs
+        return obs, reward, terminated, truncated, info
