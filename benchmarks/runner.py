@@ -166,6 +166,10 @@ def execute(spec: RunSpec, agents_dir: str = "") -> dict[str, Any]:
     return finite_or_none(record)  # as it is written: a missing figure (NaN) is None
 
 
+CONVERGED_BEST_RESPONSE = (1100, 1_000_000)
+"""The best responses of a converged-track pursuer (its budget is its own env-steps, not the
+evaders'): the paper's 1100 games for the fuzzy evader and the planner's full search, 1M
+env-steps for PPO (its converged track), as ``python -m benchmarks.exploit`` trains them."""
 SELF_PLAY_ROUNDS = 3
 
 
@@ -317,7 +321,10 @@ def _execute(spec: RunSpec, agents_dir: str = "") -> dict[str, Any]:
         from benchmarks.exploit import best_response_metrics
 
         pursuer = policies()["pursuer_0"]
-        found = best_response_metrics(scenario, config, pursuer, spec.seed, evaluation, spec.budget)
+        budget: tuple[int, int | None] = (spec.budget, None)  # the paper track: its games
+        if spec.track != "paper":
+            budget = CONVERGED_BEST_RESPONSE
+        found = best_response_metrics(scenario, config, pursuer, spec.seed, evaluation, *budget)
         result["exploit"] = {"learner": found.pop("learner")}
         metrics.update(found)
     if scenario.robustness:
