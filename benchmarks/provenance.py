@@ -74,6 +74,12 @@ def complete_scenarios(meta: dict[str, Any]) -> list[str]:
     return [s for s, (k, n) in meta.get("finished_by_scenario", {}).items() if k == n]
 
 
+def complete_groups(meta: dict[str, Any]) -> set[tuple[str, str, str]]:
+    """The (scenario, agent, track) whose runs, every seed's, have all finished (of a
+    part-run suite's ``meta``): a partly run scenario's figures that are whole."""
+    return {(s, a, t) for s, a, t in meta.get("complete_groups", [])}
+
+
 def partial_lines(meta: dict[str, Any]) -> list[str]:
     """The lines saying a report holds only part of its suite (``--report`` on a folder
     whose suite is still to be resumed): how many runs, per scenario, and how to go on."""

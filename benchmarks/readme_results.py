@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from benchmarks.comparison import cell
-from benchmarks.provenance import complete_scenarios, is_partial
+from benchmarks.provenance import complete_groups, complete_scenarios, is_partial
 from benchmarks.records import read_record
 from benchmarks.report import summarise_runs
 from benchmarks.scenarios import get_scenario
@@ -108,8 +108,19 @@ def section(folder: Path, figures: Path, readme_dir: Path) -> str:
     records, meta = load(folder)
     finished = meta.get("finished", len(records))
     partial, complete = is_partial(meta), complete_scenarios(meta)
+    whole: list[tuple[str, str]] = []  # a partly run exploited scenario's complete agents
     if partial:  # a suite part run (--report): its complete scenarios only, as its report
-        records = [r for r in records if r["spec"]["scenario"] in complete]
+        groups = complete_groups(meta)
+        kept = []
+        for r in records:
+            spec = r["spec"]
+            group = (spec["scenario"], spec["agent"], spec.get("track", "paper"))
+            if spec["scenario"] in complete:
+                kept.append(r)
+            elif get_scenario(spec["scenario"]).exploited and group in groups:
+                kept.append(r)  # its exploitability column: every seed of it finished
+                whole.append(group[1:])
+        records = kept
         if not records:
             raise ValueError(f"{folder}: no scenario has finished all its runs yet")
     rows = summarise_runs(records)
@@ -135,7 +146,14 @@ def section(folder: Path, figures: Path, readme_dir: Path) -> str:
         "over the seeds with its 95% BCa bootstrap interval over the seeds in brackets (none "
         "when the seeds agree or a fixed law ran once); exploitability is the capture rate "
         + (
-            f"lost against the best response found in `{exploited}` (a lower bound)."
+            f"lost against the best response found in `{exploited}` (a lower bound)"
+            + (
+                ", so far for the pursuers whose runs there have all finished: "
+                + ", ".join(f"`{a}` ({t})" for a, t in sorted(set(whole)))
+                + "."
+                if whole
+                else "."
+            )
             if exploited
             else "lost against a best response: no run of an exploited scenario has finished."
         ),

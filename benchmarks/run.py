@@ -224,6 +224,12 @@ def _report(
                    sum(spec.scenario == scenario for spec in runs)]
         for scenario in meta["scenarios"]
     }  # fmt: skip
+    done = {r["run_id"] for r in records}
+    groups: dict[tuple[str, str, str], bool] = {}
+    for spec in runs:  # (scenario, agent, track): whether all its seeds' runs have finished
+        key = (spec.scenario, spec.agent, spec.track)
+        groups[key] = groups.get(key, True) and spec.run_id in done
+    meta["complete_groups"] = [list(k) for k, whole in groups.items() if whole]
     meta["resume_command"] = _resume_command(out)
     complete = complete_scenarios(meta)
     if not complete:

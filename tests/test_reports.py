@@ -117,6 +117,9 @@ def test_report_writes_a_part_run_suites_report_saying_what_is_missing(swept, tm
     assert "complete: classic_1v1; begun: pursuit_2v1 (2 of 3)" in report
     assert "| classic_1v1 | pn |" in report and "| pursuit_2v1 |" not in report  # no part means
     assert f"`python -m benchmarks.run --out {part} --resume`" in report
+    groups = json.loads((part / "metadata.json").read_text())["complete_groups"]
+    assert ["classic_1v1", "pn", "paper"] in groups  # every seed's run of it finished
+    assert ["pursuit_2v1", "pn", "paper"] not in groups and len(groups) == 4
     assert "executor:" not in report  # runs of several sweeps: no one executor to name
     readme = tmp_path / "README.md"
     readme.write_text(f"{rr.BEGIN}\n{rr.END}\n")
@@ -277,3 +280,37 @@ def test_the_readme_headline_puts_exploitability_beside_the_capture_rate():
     facl, pn = lines[2], lines[3]
     assert facl.startswith("| `facl` | 0.625 [0.500, 0.750] | - | 0.200 [0.100, 0.300] |")
     assert pn.startswith("| `pn` | 1.000 | - | 0.250 |")
+
+
+def test_a_part_run_exploited_scenario_shows_the_pursuers_whose_runs_have_all_finished(
+    monkeypatch, tmp_path
+):
+    from benchmarks import readme_results as rr
+
+    def record(scenario: str, agent: str, seed: int, rate: float, exploit: float | None = None):
+        r = _record(agent, seed, rate, {})
+        r["spec"].update(scenario=scenario, track="paper")
+        if exploit is not None:
+            r["metrics"]["exploitability"] = exploit
+        return r
+
+    records = [
+        record("paper_1v1", "pn", 0, 1.0),
+        record("paper_1v1", "facl", 0, 0.5),
+        record("paper_1v1", "facl", 1, 0.75),
+        record("best_response", "pn", 0, 1.0, 0.25),
+        record("best_response", "facl", 0, 0.5, 0.1),  # facl's seed 1 there: not yet run
+    ]
+    meta = {
+        "suite": "full", "runs": 6, "finished": 5, "seeds": [0, 1], "n_eval": 10,
+        "date": "today", "machine": "here", "versions": {}, "command": "python -m ...",
+        "finished_by_scenario": {"paper_1v1": [3, 3], "best_response": [2, 3]},
+        "complete_groups": [["paper_1v1", "pn", "paper"], ["paper_1v1", "facl", "paper"],
+                            ["best_response", "pn", "paper"]],
+    }  # fmt: skip
+    monkeypatch.setattr(rr, "load", lambda folder: (records, meta))
+    text = rr.section(tmp_path, tmp_path / "docs", tmp_path)
+    assert "| `pn` | 1.000 | - | 0.250 |" in text  # every seed of it finished: shown
+    assert "| `facl` | 0.625 [0.500, 0.750] | - | - |" in text  # one seed of two: not a mean
+    assert "so far for the pursuers whose runs there have all finished: `pn` (paper)." in text
+    assert text.count("`best_response`") == 1  # named as the exploited one, no table of its own
