@@ -283,11 +283,15 @@ class PPOAgent(Agent):
         return Normalizer.around(self._centre, self._scale)
 
     def act(self, obs: np.ndarray, explore: bool = False) -> float:
+        return float(np.clip(self._action(obs, explore), -1.0, 1.0))
+
+    def _action(self, obs: np.ndarray, explore: bool) -> float:
+        """The policy's action for one observation (greedy unless ``explore``)."""
         if self.model is None:
             raise RuntimeError("the PPO agent has not been trained or loaded")
         scaled = ((obs - self._centre) / self._scale).astype(np.float32)
         action, _ = self.model.predict(scaled, deterministic=not explore)
-        return float(np.clip(action[0], -1.0, 1.0))
+        return float(action[0])
 
     def batch(self, obs: np.ndarray) -> np.ndarray:
         """Greedy steering for a batch of observations (k, SIZE): one forward pass."""

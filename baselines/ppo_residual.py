@@ -68,11 +68,7 @@ class ResidualPPOAgent(PPOAgent):
         return self.law
 
     def act(self, obs: np.ndarray, explore: bool = False) -> float:
-        if self.model is None:
-            raise RuntimeError("the PPO agent has not been trained or loaded")
-        scaled = ((obs - self._centre) / self._scale).astype(np.float32)
-        action, _ = self.model.predict(scaled, deterministic=not explore)
-        return float(np.clip(self.law.act(obs) + float(action[0]), -1.0, 1.0))
+        return float(np.clip(self.law.act(obs) + self._action(obs, explore), -1.0, 1.0))
 
     def batch(self, obs: np.ndarray) -> np.ndarray:
         return np.clip(self.law.batch(np.asarray(obs)) + super().batch(obs), -1.0, 1.0)
