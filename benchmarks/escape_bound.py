@@ -12,6 +12,11 @@ models; a pursuer driving other paths is not covered). The plans tried are those
 found against the given pursuers; more plans can only lower the bound.
 
     python -m benchmarks.escape_bound --pursuers pn,pure_pursuit,results/pop/seed0/population_pursuer.npz
+
+A pursuer is named as ``--pursuers`` takes it: a fixed law or learner by name, with
+hyper-parameters after colons (``pn:gain=5:pursuit=1``), or a saved agent (``.npz``). The
+report also counts the starts every pursuer given loses to its planner: losses shared by
+pursuers that steer differently are the start's, not one law's.
 """
 
 from __future__ import annotations
@@ -80,6 +85,26 @@ def escapes(
     return out
 
 
+def pursuer(spec: str, config: GameConfig) -> Agent:
+    """The pursuer ``spec`` names: a saved agent (``.npz``), or an agent's name (a registered
+    one, or ``module:Class``) with its hyper-parameters as numbers after colons
+    (``pn:gain=5:pursuit=1``)."""
+    if spec.endswith(".npz"):
+        return Agent.load(spec)
+    parts = spec.split(":")
+    first = next((i for i, part in enumerate(parts) if "=" in part), len(parts))
+    kwargs: dict[str, Any] = {}
+    for pair in parts[first:]:
+        key, _, value = pair.partition("=")
+        try:
+            kwargs[key] = float(value)
+        except ValueError:
+            key = ""
+        if not key:
+            raise ValueError(f"pursuer {spec!r}: {pair!r} is not key=number")
+    return make_agent(":".join(parts[:first]), config, **kwargs)
+
+
 def bound(
     pursuers: Sequence[str],
     n_eval: int = 300,
@@ -95,14 +120,15 @@ def bound(
     held_out = draw_starts(config, n_eval, 7_000_000, capturable_filter())
     scripted = default_evader(config)
     free = np.zeros(n_eval, dtype=bool)
+    lost_by_all = np.ones(n_eval, dtype=bool)
     rows = {}
-    for name in pursuers:  # a fixed law, a learner's name, or a saved agent (.npz)
-        pursuer = Agent.load(name) if name.endswith(".npz") else make_agent(name, config)
-        planner = SearchEvader(config, pursuer, scripted, search, seed=seed)
+    for name in pursuers:
+        planner = SearchEvader(config, pursuer(name, config), scripted, search, seed=seed)
         planner.plan(held_out)
         found = escapes(config, held_out, planner.plans, planner.horizon)
         free |= found
         captured = (planner.scores >= 1.0) & (planner.scores < 2.0)  # by this pursuer
+        lost_by_all &= ~captured
         rows[name] = {
             "capture_vs_planner": float(captured.mean()),
             "escapes_all_interceptions": int(found.sum()),
@@ -114,9 +140,10 @@ def bound(
               f"{int(found.sum())} of the plans escape every interception "
               f"({int((found & captured).sum())} of them captured by {name})")  # fmt: skip
     result = {"n_eval": n_eval, "pursuers": rows, "escape_every_interception": int(free.sum()),
-              "ceiling": float(1.0 - free.mean())}  # fmt: skip
+              "ceiling": float(1.0 - free.mean()), "lost_by_every_pursuer": int(lost_by_all.sum())}  # fmt: skip
     print(f"ceiling on the capture rate against a best response: {result['ceiling']:.3f} "
-          f"({int(free.sum())} of {n_eval} starts escape every interception)")  # fmt: skip
+          f"({int(free.sum())} of {n_eval} starts escape every interception); "
+          f"{int(lost_by_all.sum())} starts lost by every pursuer given")  # fmt: skip
     return result
 
 
