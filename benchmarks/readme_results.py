@@ -108,7 +108,7 @@ def section(folder: Path, figures: Path, readme_dir: Path) -> str:
     records, meta = load(folder)
     finished = meta.get("finished", len(records))
     partial, complete = is_partial(meta), complete_scenarios(meta)
-    whole: list[tuple[str, str]] = []  # a partly run exploited scenario's complete agents
+    whole: set[tuple[str, str]] = set()  # a partly run exploited scenario's complete agents
     if partial:  # a suite part run (--report): its complete scenarios only, as its report
         groups = complete_groups(meta)
         kept = []
@@ -119,7 +119,7 @@ def section(folder: Path, figures: Path, readme_dir: Path) -> str:
                 kept.append(r)
             elif get_scenario(spec["scenario"]).exploited and group in groups:
                 kept.append(r)  # its exploitability column: every seed of it finished
-                whole.append(group[1:])
+                whole.add(group[1:])
         records = kept
         if not records:
             raise ValueError(f"{folder}: no scenario has finished all its runs yet")
@@ -149,7 +149,7 @@ def section(folder: Path, figures: Path, readme_dir: Path) -> str:
             f"lost against the best response found in `{exploited}` (a lower bound)"
             + (
                 ", so far for the pursuers whose runs there have all finished: "
-                + ", ".join(f"`{a}` ({t})" for a, t in sorted(set(whole)))
+                + ", ".join(f"`{a}` ({t})" for a, t in sorted(whole))
                 + "."
                 if whole
                 else "."
