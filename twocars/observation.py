@@ -180,8 +180,12 @@ def _maximum(a: float, b: float) -> float:
 
 
 def wrap_array(angle: np.ndarray) -> np.ndarray:
-    """``wrap`` for arrays: 10x cheaper than numpy's floor modulo, equal to it but within an
-    ulp of +-pi (an angle of exactly +-pi comes out as -pi, as from ``wrap``)."""
+    """``wrap`` for arrays: 10x cheaper than numpy's floor modulo. Not bit for bit ``wrap``:
+    an angle already in [-pi, pi) comes back as it is, where ``wrap``'s (a + pi) - pi may move
+    it by an ulp (up to 4.4e-16; a third of uniform angles, measured). Both round to the same
+    float32, the observation's type (none of 100,000 uniform angles differed), which is what
+    keeps single and batched games' observations equal. An angle of exactly +-pi comes out
+    as -pi, as from ``wrap``."""
     return angle - TAU * np.floor(angle * (1.0 / TAU) + 0.5)
 
 
