@@ -213,7 +213,8 @@ def plot(
                         low, high = np.nanmin(rates, 0), np.nanmax(rates, 0)
                         ax.fill_between(x, low, high, color=color, alpha=0.15)
                 agents_drawn.add(agent)
-            ax.set_title(scenario)
+            trained = get_scenario(scenario).exploited  # its curve: before the best response
+            ax.set_title(scenario + (": the pursuers' training" if trained else ""))
             ax.set_xlabel(xlabel)
             ax.set_ylabel("capture rate")
             ax.set_ylim(-0.02, 1.02)
@@ -237,10 +238,15 @@ def plot(
         ("capture_rate", "capture rate", "capture_rate.png"),
         ("mean_time_ratio", "capture time / optimal", "time_ratio.png"),
     ):
+
+        def drawn(scenario: str, metric: str = metric) -> str:  # an exploited one: vs its BR
+            exploited = metric == "capture_rate" and get_scenario(scenario).exploited
+            return "br_capture_rate" if exploited else metric
+
         shown = [
             s
             for s in scenarios
-            if any(row["scenario"] == s and np.isfinite(row[metric]["mean"]) for row in rows)
+            if any(row["scenario"] == s and np.isfinite(row[drawn(s)]["mean"]) for row in rows)
         ]
         if not shown:
             continue
@@ -254,12 +260,11 @@ def plot(
         all_means = []
         agents_drawn = set()
         for ax, scenario in zip(axes, shown, strict=True):
+            key = drawn(scenario)
             sel = [
-                row
-                for row in rows
-                if row["scenario"] == scenario and np.isfinite(row[metric]["mean"])
+                row for row in rows if row["scenario"] == scenario and np.isfinite(row[key]["mean"])
             ]
-            means = [row[metric]["mean"] for row in sel]
+            means = [row[key]["mean"] for row in sel]
             all_means += means
             labels = [
                 row["agent"] + (CONVERGED if row.get("track") == "converged" else "") for row in sel
@@ -267,21 +272,21 @@ def plot(
             colors = [label_style(x)[0] for x in labels]
             hatches = ["//" if x.endswith(CONVERGED) else "" for x in labels]
             ax.bar(range(len(sel)), means, color=colors, hatch=hatches)
-            defined = [k for k, row in enumerate(sel) if np.isfinite(row[metric]["ci_low"])]
+            defined = [k for k, row in enumerate(sel) if np.isfinite(row[key]["ci_low"])]
             if defined:  # the interval where BCa defines one
                 ax.errorbar(
                     defined,
                     [means[k] for k in defined],
                     yerr=[
-                        [means[k] - sel[k][metric]["ci_low"] for k in defined],
-                        [sel[k][metric]["ci_high"] - means[k] for k in defined],
+                        [means[k] - sel[k][key]["ci_low"] for k in defined],
+                        [sel[k][key]["ci_high"] - means[k] for k in defined],
                     ],
                     fmt="none",
                     ecolor="black",
                     capsize=4,
                 )
             ax.set_xticks(range(len(sel)), labels, rotation=30, ha="right")
-            ax.set_title(scenario)
+            ax.set_title(scenario + (": against the best response found" if key != metric else ""))
             ax.set_ylabel(label)
             ax.grid(axis="y", alpha=0.3)
             ax.tick_params(labelleft=True)

@@ -103,6 +103,35 @@ def scenario_table(rows: list[dict[str, Any]], track: str, leave_out: str | None
     return "\n".join(lines)
 
 
+def kept_responses(records: list[dict[str, Any]], exploited: str) -> str:
+    """Which best response each run of ``exploited`` kept (``record["exploit"]["learner"]``):
+    the most common, then the agents and tracks that kept another. A pursuer whose best
+    response could not be the planner has a looser bound: the reader must see which."""
+    kept: dict[tuple[str, str], list[str]] = {}
+    for r in records:
+        spec = r["spec"]
+        if spec["scenario"] == exploited and "exploit" in r:
+            group = (spec["agent"], spec.get("track", "paper"))
+            kept.setdefault(group, []).append(r["exploit"]["learner"])
+    every = [learner for learners in kept.values() for learner in learners]
+    if not every:
+        return ""
+    common = max(sorted(set(every)), key=every.count)
+    others = [
+        f"`{agent}` ({track}, {len(learners)} run{'s' * (len(learners) > 1)}): "
+        + ", ".join(f"`{x}` {learners.count(x)}" for x in sorted(set(learners)))
+        for (agent, track), learners in sorted(kept.items())
+        if set(learners) != {common}
+    ]
+    text = (
+        f"The best response kept in `{exploited}` (`search`: the planning evader, which cannot "
+        "play a pursuer without an array version, whose bound is then looser; `ppo`, `facl`: "
+        f"evaders trained against the pursuer): `{common}` in {every.count(common)} of its "
+        f"{len(every)} runs"
+    )
+    return text + ("; " + "; ".join(others) + "." if others else ".")
+
+
 def section(folder: Path, figures: Path, readme_dir: Path) -> str:
     """The results section's markdown (showing the figures as copied into ``figures``)."""
     records, meta = load(folder)
@@ -163,6 +192,8 @@ def section(folder: Path, figures: Path, readme_dir: Path) -> str:
         headline_table(rows, headline, exploited),
         "",
     ]
+    if exploited and (responses := kept_responses(records, exploited)):
+        lines += [responses, ""]
     for track in ("paper", "converged"):
         if any(r["track"] == track for r in rows):
             lines += [

@@ -42,6 +42,10 @@ COLUMNS = (
     ("exploitability", "exploitability", "{:.3f}"),
 )
 
+DRAWN = ("br_capture_rate",)
+"""Metrics aggregated into the rows for the figures but not tabled: the capture rate against
+the best response found (an exploited scenario's capture-rate panel shows it)."""
+
 
 def track_of(record: dict[str, Any]) -> str:
     """The track a record stands for: its spec's (``"paper"`` for records written before
@@ -74,7 +78,7 @@ def summarise_runs(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "failed": failed[key],
             "seed_list": [r["spec"]["seed"] for r in runs],
         }
-        for metric, _, _ in COLUMNS:
+        for metric in (*(m for m, _, _ in COLUMNS), *DRAWN):
             row[metric] = aggregate([figure(r["metrics"].get(metric)) for r in runs])
         rows.append(row)
     return rows

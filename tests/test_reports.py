@@ -314,3 +314,70 @@ def test_a_part_run_exploited_scenario_shows_the_pursuers_whose_runs_have_all_fi
     assert "| `facl` | 0.625 [0.500, 0.750] | - | - |" in text  # one seed of two: not a mean
     assert "so far for the pursuers whose runs there have all finished: `pn` (paper)." in text
     assert text.count("`best_response`") == 1  # named as the exploited one, no table of its own
+
+
+def test_the_readme_says_which_best_response_each_exploitability_comes_from():
+    """The exploited scenario's runs kept different best responses: the section names the
+    most common, then each agent and track that kept another (a looser bound, to be seen)."""
+    from benchmarks.readme_results import kept_responses
+
+    def record(agent: str, seed: int, learner: str, track: str = "paper") -> dict:
+        r = _record(agent, seed, 1.0, {})
+        r["spec"].update(scenario="best_response", track=track)
+        r["exploit"] = {"learner": learner}
+        return r
+
+    records = [
+        record("pn", 0, "search"),
+        record("facl", 0, "search"),
+        record("facl", 1, "ppo"),
+        record("ppo", 0, "search", "converged"),
+        record("optimal", 0, "facl"),
+        _record("pn", 0, 1.0, {}),  # another scenario's run: not counted
+    ]
+    text = kept_responses(records, "best_response")
+    assert text.startswith("The best response kept in `best_response` (`search`: the planning")
+    assert text.endswith(
+        ": `search` in 3 of its 5 runs; `facl` (paper, 2 runs): `ppo` 1, `search` 1; "
+        "`optimal` (paper, 1 run): `facl` 1."
+    )
+    assert kept_responses(records[:1], "best_response").endswith(": `search` in 1 of its 1 runs.")
+    assert kept_responses(records[-1:], "best_response") == ""
+
+
+def test_the_capture_rate_figure_shows_an_exploited_scenario_against_its_best_response(
+    tmp_path, monkeypatch
+):
+    """The exploited scenario's panel draws the capture rate against the best response found
+    (``br_capture_rate``), titled so; the others the capture rate itself. Its learning curve
+    is the pursuer's own training, before any best response: titled so."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from benchmarks import figures
+
+    def record(scenario: str, seed: int, rate: float, beaten: float | None = None) -> dict:
+        r = _record("pn", seed, rate, {})
+        r["spec"].update(scenario=scenario, track="paper")
+        if beaten is not None:
+            r["metrics"].update(br_capture_rate=beaten, exploitability=rate - beaten)
+        return r
+
+    records = [record("paper_1v1", 0, 1.0), record("best_response", 0, 1.0, 0.75)]
+    for r in records:
+        curve = [{"games": g, "env_steps": 65 * g, "capture_rate": 0.5} for g in (10, 20)]
+        r["training"] = {"games": 20, "env_steps": 1300, "wall_time_s": 1.0, "curve": curve}
+    drawn, curves = {}, set()
+
+    def keep(fig, path):  # the figure's panels: title -> bar heights
+        titles = {ax.get_title(): [b.get_height() for b in ax.patches] for ax in fig.axes}
+        if path.name == "capture_rate.png":
+            drawn.update(titles)
+        if path.name == "learning_curves.png":
+            curves.update(titles)
+        return path.name
+
+    monkeypatch.setattr(figures, "save_figure", keep)
+    figures.plot(tmp_path, records, summarise_runs(records))
+    assert drawn == {"best_response: against the best response found": [0.75], "paper_1v1": [1.0]}
+    assert curves == {"best_response: the pursuers' training", "paper_1v1"}
