@@ -149,6 +149,13 @@ def _curve_x(run: dict[str, Any], point: dict[str, Any], axis: str) -> float:
     return figure(training[axis]) * share
 
 
+def drawn(scenario: str, metric: str) -> str:
+    """The row's metric a bar panel of ``metric`` draws: an exploited scenario's capture rate
+    is the one against the best response found (``br_capture_rate``)."""
+    exploited = metric == "capture_rate" and get_scenario(scenario).exploited
+    return "br_capture_rate" if exploited else metric
+
+
 def plot(
     out: Path, records: list[dict[str, Any]], rows: list[dict[str, Any]], title: str = ""
 ) -> list[str]:
@@ -238,15 +245,12 @@ def plot(
         ("capture_rate", "capture rate", "capture_rate.png"),
         ("mean_time_ratio", "capture time / optimal", "time_ratio.png"),
     ):
-
-        def drawn(scenario: str, metric: str = metric) -> str:  # an exploited one: vs its BR
-            exploited = metric == "capture_rate" and get_scenario(scenario).exploited
-            return "br_capture_rate" if exploited else metric
-
         shown = [
             s
             for s in scenarios
-            if any(row["scenario"] == s and np.isfinite(row[drawn(s)]["mean"]) for row in rows)
+            if any(
+                row["scenario"] == s and np.isfinite(row[drawn(s, metric)]["mean"]) for row in rows
+            )
         ]
         if not shown:
             continue
@@ -260,7 +264,7 @@ def plot(
         all_means = []
         agents_drawn = set()
         for ax, scenario in zip(axes, shown, strict=True):
-            key = drawn(scenario)
+            key = drawn(scenario, metric)
             sel = [
                 row for row in rows if row["scenario"] == scenario and np.isfinite(row[key]["mean"])
             ]
