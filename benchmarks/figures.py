@@ -149,11 +149,14 @@ def _curve_x(run: dict[str, Any], point: dict[str, Any], axis: str) -> float:
     return figure(training[axis]) * share
 
 
-def drawn(scenario: str, metric: str) -> str:
+def drawn(scenario: str, metric: str) -> str | None:
     """The row's metric a bar panel of ``metric`` draws: an exploited scenario's capture rate
-    is the one against the best response found (``br_capture_rate``)."""
-    exploited = metric == "capture_rate" and get_scenario(scenario).exploited
-    return "br_capture_rate" if exploited else metric
+    is the one against the best response found (``br_capture_rate``); its other figures
+    (the time ratio) come from its games against the scripted evader, another scenario's
+    games, so they are not drawn (None)."""
+    if not get_scenario(scenario).exploited:
+        return metric
+    return "br_capture_rate" if metric == "capture_rate" else None
 
 
 def plot(
@@ -245,12 +248,12 @@ def plot(
         ("capture_rate", "capture rate", "capture_rate.png"),
         ("mean_time_ratio", "capture time / optimal", "time_ratio.png"),
     ):
+        keys = {s: drawn(s, metric) for s in scenarios}
         shown = [
             s
-            for s in scenarios
-            if any(
-                row["scenario"] == s and np.isfinite(row[drawn(s, metric)]["mean"]) for row in rows
-            )
+            for s, key in keys.items()
+            if key is not None
+            and any(row["scenario"] == s and np.isfinite(row[key]["mean"]) for row in rows)
         ]
         if not shown:
             continue
@@ -264,7 +267,8 @@ def plot(
         all_means = []
         agents_drawn = set()
         for ax, scenario in zip(axes, shown, strict=True):
-            key = drawn(scenario, metric)
+            key = keys[scenario]
+            assert key is not None
             sel = [
                 row for row in rows if row["scenario"] == scenario and np.isfinite(row[key]["mean"])
             ]

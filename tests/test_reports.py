@@ -350,7 +350,8 @@ def test_the_capture_rate_figure_shows_an_exploited_scenario_against_its_best_re
 ):
     """The exploited scenario's panel draws the capture rate against the best response found
     (``br_capture_rate``), titled so; the others the capture rate itself. Its learning curve
-    is the pursuer's own training, before any best response: titled so."""
+    is the pursuer's own training, before any best response: titled so. Its time ratio
+    (games against the scripted evader, the other scenario's) has no panel."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -367,7 +368,8 @@ def test_the_capture_rate_figure_shows_an_exploited_scenario_against_its_best_re
     for r in records:
         curve = [{"games": g, "env_steps": 65 * g, "capture_rate": 0.5} for g in (10, 20)]
         r["training"] = {"games": 20, "env_steps": 1300, "wall_time_s": 1.0, "curve": curve}
-    drawn, curves = {}, set()
+        r["metrics"]["mean_time_ratio"] = 1.1
+    drawn, curves, ratios = {}, set(), set()
 
     def keep(fig, path):  # the figure's panels: title -> bar heights
         titles = {ax.get_title(): [b.get_height() for b in ax.patches] for ax in fig.axes}
@@ -375,9 +377,12 @@ def test_the_capture_rate_figure_shows_an_exploited_scenario_against_its_best_re
             drawn.update(titles)
         if path.name == "learning_curves.png":
             curves.update(titles)
+        if path.name == "time_ratio.png":
+            ratios.update(t for t in titles if t)
         return path.name
 
     monkeypatch.setattr(figures, "save_figure", keep)
     figures.plot(tmp_path, records, summarise_runs(records))
     assert drawn == {"best_response: against the best response found": [0.75], "paper_1v1": [1.0]}
     assert curves == {"best_response: the pursuers' training", "paper_1v1"}
+    assert ratios == {"paper_1v1"}
