@@ -325,7 +325,9 @@ def _execute(spec: RunSpec, agents_dir: str = "") -> dict[str, Any]:
         if spec.track != "paper":
             budget = CONVERGED_BEST_RESPONSE
         found = best_response_metrics(scenario, config, pursuer, spec.seed, evaluation, *budget)
-        result["exploit"] = {"learner": found.pop("learner")}
+        result["exploit"] = {  # which candidate won, each one's rate and time
+            key: found.pop(key) for key in ("learner", "candidates", "time_s") if key in found
+        }
         metrics.update(found)
     if scenario.robustness:
         result["robustness"] = {}
