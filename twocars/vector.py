@@ -218,14 +218,17 @@ class SingleAgentVectorEnv(VectorEnv):
 
     # ---- helpers ------------------------------------------------------------------------
     def _view(self, obs: np.ndarray) -> np.ndarray:
-        own = obs[:, self._car]
-        return own.copy() if self._normalize is None else self._normalize(own)
+        if self._normalize is None:  # a copy (np.take: faster than a strided view's copy)
+            return np.take(obs, self._car, axis=1)
+        return self._normalize(obs[:, self._car])
 
     def _infos(self, code: np.ndarray) -> dict[str, Any]:
         """The learner's infos, stacked (see the module's docstring)."""
         game, car, n = self.game, self._car, self.num_envs
-        pose = np.stack([game.x[:, car], game.y[:, car], game.heading[:, car]], axis=1)
-        point = pose[:, :2].copy()
+        pose, point = np.empty((n, 3)), np.empty((n, 2))  # column by column: no strided copy
+        pose[:, 0] = point[:, 0] = game.x[:, car]
+        pose[:, 1] = point[:, 1] = game.y[:, car]
+        pose[:, 2] = game.heading[:, car]
         if car < game.n_p:  # a pursuer's capture: the evader's position, as the single env
             captured = np.flatnonzero(code == CAPTURED)  # few: cheaper than a mask's copy
             point[captured] = game.capture_point[captured]
