@@ -324,10 +324,11 @@ def _execute(spec: RunSpec, agents_dir: str = "") -> dict[str, Any]:
         budget: tuple[int, int | None] = (spec.budget, None)  # the paper track: its games
         if spec.track != "paper":
             budget = CONVERGED_BEST_RESPONSE
+        t1 = time.perf_counter()
         found = best_response_metrics(scenario, config, pursuer, spec.seed, evaluation, *budget)
-        result["exploit"] = {  # which candidate won, each one's rate and time
-            key: found.pop(key) for key in ("learner", "candidates", "time_s") if key in found
-        }
+        result["exploit"] = {  # which candidate won, each one's rate and seconds, the whole's
+            key: found.pop(key) for key in ("learner", "candidates") if key in found
+        } | {"time_s": time.perf_counter() - t1}
         metrics.update(found)
     if scenario.robustness:
         result["robustness"] = {}
