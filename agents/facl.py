@@ -187,7 +187,9 @@ class FACL(Agent):
         self._strides = [int(np.prod(shape[i + 1 :])) for i in range(len(shape))]
         self._rng = np.random.default_rng(seed)
         self._noise: list[float] = []
-        self._last: tuple[tuple[float, ...], float] | None = None
+        # act()'s exploration noise by its inputs, until learn() takes it: one agent may
+        # drive several cars (shared parameters), each acting before any learns
+        self._drawn: dict[tuple[float, ...], float] = {}
         self.games_played = 0
         self.actor_learning = p.critic_games == 0
         cfg = config
@@ -247,12 +249,14 @@ class FACL(Agent):
         u = self.output(obs)
         if explore:
             n = self.params.sigma * self._gauss()
-            self._last = (tuple(float(obs[i]) for i in self._idx), n)
+            if len(self._drawn) > 64:  # acts that no learn() followed (evaluation)
+                self._drawn.clear()
+            self._drawn[tuple(float(obs[i]) for i in self._idx)] = n
             u += n
         return -1.0 if u < -1.0 else 1.0 if u > 1.0 else u
 
     def begin_game(self) -> None:
-        self._last = None
+        self._drawn.clear()
 
     def set_budget(self, games: int) -> None:
         """The paper's schedule scaled: 1 critic-only game in 11, then actor and critic."""
@@ -286,8 +290,8 @@ class FACL(Agent):
             zeta[j] += p.alpha * delta * f  # Eqs 15-16
         if self.actor_learning:
             x = tuple(float(obs[i]) for i in self._idx)
-            if self._last is not None and self._last[0] == x:
-                n = self._last[1]  # the exploration noise of act()
+            if x in self._drawn:
+                n = self._drawn.pop(x)  # the exploration noise of act() (the steering may clip)
             else:
                 n = action - sum(f * chi[r] for r, f in zip(rules, phi, strict=True))
             step = p.beta * delta * n / p.sigma

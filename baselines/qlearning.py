@@ -116,7 +116,6 @@ class QLearning(Agent):
         self.q = [[0.0] * p.n_actions for _ in range(n_states)]
         self._rng = np.random.default_rng(seed)
         self._uniform: list[float] = []
-        self._last: tuple[int, int] | None = None
         self.games_played = 0
         self._eq45 = ObservedReinforcement(config)  # Eqs 42-45 from observations
 
@@ -171,9 +170,6 @@ class QLearning(Agent):
     def set_budget(self, games: int) -> None:
         self.params = replace(self.params, games=games)
 
-    def begin_game(self) -> None:
-        self._last = None
-
     def end_game(self) -> None:
         self.games_played += 1
 
@@ -184,16 +180,14 @@ class QLearning(Agent):
             a = int(self._random() * len(row))
         else:
             a = max(self._order, key=row.__getitem__)
-        self._last = (s, a)
         return self._levels[a]
 
     def learn(self, obs, action, reward, next_obs, terminated, truncated) -> None:
         p = self.params
         s = self.state(obs)
-        if self._last is not None and self._last[0] == s:
-            a = self._last[1]
-        else:  # the action index nearest the steering applied
-            a = int(np.argmin(np.abs(self.levels - action)))
+        # the action index of the steering applied (exactly one of the levels): not the last
+        # act()'s, which was another car's when the agent drives several
+        a = int(np.argmin(np.abs(self.levels - action)))
         r = self._eq45(obs, next_obs) if p.reward == "eq45" else reward
         target = r if terminated else r + p.gamma * max(self.q[self.state(next_obs)])
         row = self.q[s]

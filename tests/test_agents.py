@@ -211,3 +211,42 @@ def test_entry_point_group_plugs_agents_in(monkeypatch):
     assert "straight_line" in registry.available()
     assert registry.make_agent("straight_line", CFG).name == "pure_pursuit"
     registry._REGISTRY.pop("straight_line", None)
+
+
+# ---- one agent driving several cars (shared parameters) --------------------------------------
+def test_a_shared_fuzzy_actor_learns_each_car_from_its_own_exploration_noise():
+    """Both pursuers act before either learns. The first car's actor update must use the noise
+    drawn for it, even when its steering clipped: the same update as an agent driving it alone
+    (before, it used the other car's noise or recovered one from the clipped steering)."""
+    cfg = twocars.make_config(n_pursuers=2)
+    obs, _ = twocars.parallel_env(config=cfg).reset(seed=3)
+    mine, other = obs["pursuer_0"], obs["pursuer_1"]
+    shared, alone = (
+        make_agent("facl_improved", cfg, critic_games=0, reward="env") for _ in range(2)
+    )
+    for agent in (shared, alone):
+        agent.seed(5)
+        agent.chi = [3.0] * len(agent.chi)  # the output saturates: every steering clips to 1
+    action = shared.act(mine, explore=True)
+    shared.act(other, explore=True)
+    assert alone.act(mine, explore=True) == action == 1.0
+    for agent in (shared, alone):
+        agent.learn(mine, action, 0.5, other, False, False)
+    assert shared.chi == alone.chi != [3.0] * len(alone.chi)  # (the actor did learn)
+
+
+def test_a_shared_q_table_learns_each_car_from_its_own_action():
+    """Two cars in one cell act differently (exploring); each one's update goes to the action it
+    took, not to the last car's."""
+    cfg = twocars.make_config(n_pursuers=2)
+    obs, _ = twocars.parallel_env(config=cfg).reset(seed=3)
+    o = obs["pursuer_0"]
+    agent = make_agent("qlearning", cfg, epsilon_start=1.0, epsilon_end=1.0, reward="env")
+    agent.seed(0)
+    first = next(a for a in iter(lambda: agent.act(o, explore=True), None))
+    second = next(a for a in iter(lambda: agent.act(o, explore=True), None) if a != first)
+    agent.learn(o, first, 1.0, o, True, False)
+    row = agent.q[agent.state(o)]
+    taken = int(np.argmin(np.abs(agent.levels - first)))
+    assert row[taken] != 0.0
+    assert row[int(np.argmin(np.abs(agent.levels - second)))] == 0.0
