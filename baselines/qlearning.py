@@ -110,6 +110,7 @@ class QLearning(Agent):
         self._idx = [int(i) for i in index(*p.inputs)]
         self.levels = np.linspace(-1.0, 1.0, p.n_actions)
         self._levels = self.levels.tolist()
+        self._per_unit = (p.n_actions - 1) / 2.0  # levels per unit of steering
         # greedy ties (an unvisited cell) go to the gentlest steering, straight ahead first
         self._order = sorted(range(p.n_actions), key=lambda a: abs(self._levels[a]))
         n_states = p.bins ** len(p.inputs)
@@ -185,9 +186,9 @@ class QLearning(Agent):
     def learn(self, obs, action, reward, next_obs, terminated, truncated) -> None:
         p = self.params
         s = self.state(obs)
-        # the action index of the steering applied (exactly one of the levels): not the last
-        # act()'s, which was another car's when the agent drives several
-        a = int(np.argmin(np.abs(self.levels - action)))
+        # the action index of the steering applied (the nearest of the evenly spaced levels),
+        # not the last act()'s, which was another car's when the agent drives several
+        a = min(max(round((float(action) + 1.0) * self._per_unit), 0), p.n_actions - 1)
         r = self._eq45(obs, next_obs) if p.reward == "eq45" else reward
         target = r if terminated else r + p.gamma * max(self.q[self.state(next_obs)])
         row = self.q[s]

@@ -243,7 +243,7 @@ def test_a_shared_q_table_learns_each_car_from_its_own_action():
     o = obs["pursuer_0"]
     agent = make_agent("qlearning", cfg, epsilon_start=1.0, epsilon_end=1.0, reward="env")
     agent.seed(0)
-    first = next(a for a in iter(lambda: agent.act(o, explore=True), None))
+    first = agent.act(o, explore=True)
     second = next(a for a in iter(lambda: agent.act(o, explore=True), None) if a != first)
     agent.learn(o, first, 1.0, o, True, False)
     row = agent.q[agent.state(o)]
