@@ -34,7 +34,7 @@ from agents.training import draw_starts
 from baselines.optimal import intercept
 from benchmarks.exploit import capturable_filter
 from benchmarks.search_evader import SearchBudget, SearchEvader
-from twocars.config import GameConfig, make_config
+from twocars.config import GameConfig, make_config, parse_overrides
 from twocars.policies import default_evader
 from twocars.rules import arc_velocity
 from twocars.starts import Start
@@ -110,13 +110,14 @@ def bound(
     n_eval: int = 300,
     seed: int = 0,
     search: SearchBudget | None = None,
+    overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The planner searched against each of ``pursuers`` on the held-out capturable starts of
     ``benchmarks.population`` (seed 7,000,000); for each, its capture rate against the
     planner; and the share of starts that some plan found escapes every interception of the
     solver: ``1 -`` that share is a ceiling on any (solver-modelled) pursuer's capture rate
-    against its best response."""
-    config = make_config()
+    against its best response. ``overrides``: the game's config changed from the paper's."""
+    config = make_config(**(overrides or {}))
     held_out = draw_starts(config, n_eval, 7_000_000, capturable_filter())
     scripted = default_evader(config)
     free = np.zeros(n_eval, dtype=bool)
@@ -139,7 +140,7 @@ def bound(
         print(f"{name}: captures {captured.mean():.3f} against its planner; "
               f"{int(found.sum())} of the plans escape every interception "
               f"({int((found & captured).sum())} of them captured by {name})")  # fmt: skip
-    result = {"n_eval": n_eval, "pursuers": rows, "escape_every_interception": int(free.sum()),
+    result = {"n_eval": n_eval, "config": dict(overrides or {}), "pursuers": rows, "escape_every_interception": int(free.sum()),
               "ceiling": float(1.0 - free.mean()), "lost_by_every_pursuer": int(lost_by_all.sum())}  # fmt: skip
     print(f"ceiling on the capture rate against a best response: {result['ceiling']:.3f} "
           f"({int(free.sum())} of {n_eval} starts escape every interception); "
@@ -152,9 +153,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--pursuers", default="pn")
     parser.add_argument("--n-eval", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--config", action="append", default=[], metavar="KEY=VALUE",
+        help="a field of the game's config changed from the paper's (repeat for several)",
+    )  # fmt: skip
     args = parser.parse_args(argv)
+    try:
+        overrides = parse_overrides(args.config)
+    except ValueError as err:
+        parser.error(str(err))
     names = [p.strip() for p in args.pursuers.split(",") if p.strip()]
-    return bound(names, args.n_eval, args.seed)
+    return bound(names, args.n_eval, args.seed, overrides=overrides)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ found, beside the reference's against its own, each with a BCa interval over the
 
 from __future__ import annotations
 
+import argparse
 import json
 import time
 from pathlib import Path
@@ -25,7 +26,7 @@ from benchmarks.exploit import capturable_filter, rates, train_evader
 from benchmarks.plan_follower import PlanFollower
 from benchmarks.search_evader import SearchBudget, SearchEvader
 from benchmarks.stats import aggregate
-from twocars.config import make_config
+from twocars.config import make_config, parse_overrides
 from twocars.io import write_json_atomic
 from twocars.policies import Policy, default_evader
 from twocars.starts import Start
@@ -52,6 +53,7 @@ def population(
     n_plan: int = 512,
     reference: str = "pn",
     pursuer_kind: str = "ppo",
+    overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """A pursuer trained against a growing population of best responses (PSRO-style): round
     0 trains a PPO pursuer (the converged track's settings, ``first_steps``) against the
@@ -66,8 +68,11 @@ def population(
     ``reference``'s (a fixed law) against its own planner on the same starts; writes
     ``population.json`` (after every round) and the pursuer. ``pursuer_kind`` "ppo_residual"
     trains PPO's correction to pn instead (``baselines.ppo_residual``: round 0 is pn's play
-    plus what ``first_steps`` against the scripted evader change)."""
-    config = make_config()
+    plus what ``first_steps`` against the scripted evader change). ``overrides``: the game's
+    config changed from the paper's (e.g. ``{"pursuer_turn_rate": 0.3}``, a pursuer that can
+    turn around inside the arena), recorded as ``config``."""
+    overrides = dict(overrides or {})
+    config = make_config(**overrides)
     accept = capturable_filter()
     held_out = draw_starts(config, n_eval, 7_000_000, accept)
     planned = draw_starts(config, n_plan, 8_000_000 + seed, accept)  # the pool's planners'
@@ -83,7 +88,7 @@ def population(
           f"evader, {reference_rates['best_response']:.3f} against its planner")  # fmt: skip
     result = {"seed": seed, "pursuer": pursuer_kind, "first_steps": first_steps,
               "pursuer_steps": pursuer_steps, "ppo_steps": ppo_steps,
-              "n_eval": n_eval, "n_plan": n_plan,
+              "n_eval": n_eval, "n_plan": n_plan, "config": overrides,
               "reference": {"pursuer": reference, **reference_rates}}  # fmt: skip
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
@@ -133,12 +138,11 @@ def summarise(out: str | Path) -> dict[str, Any]:
     results = [json.loads(p.read_text()) for p in found]
     if not results:
         raise FileNotFoundError(f"no seed*/population.json under {out}")
-    keys = ("pursuer", "first_steps", "pursuer_steps", "ppo_steps", "n_eval", "n_plan")
-    old = {
-        "pursuer": "ppo",
-        "first_steps": FIRST_STEPS,
+    keys = ("pursuer", "first_steps", "pursuer_steps", "ppo_steps", "n_eval", "n_plan", "config")
+    old: dict[str, Any] = {"pursuer": "ppo", "first_steps": FIRST_STEPS, "config": {}}
+    settings = {
+        tuple(json.dumps(r.get(k, old.get(k)), sort_keys=True) for k in keys) for r in results
     }
-    settings = {tuple(r.get(k, old.get(k)) for k in keys) for r in results}
     if len(settings) > 1:
         raise ValueError(f"the seeds under {out} ran with different settings {keys}: {settings}")
     rounds = min(len(r["rounds"]) for r in results)
@@ -159,4 +163,52 @@ def summarise(out: str | Path) -> dict[str, Any]:
         **{k: results[0].get(k, old.get(k)) for k in keys},
     }  # fmt: skip
     write_json_atomic(Path(out) / "summary.json", summary)
+    return summary
+
+
+def population_arguments(parser: argparse.ArgumentParser) -> None:
+    """``benchmarks.exploit``'s options for ``--population`` (its others: ``--seeds``,
+    ``--n-eval``, ``--ppo-steps``, the search's budget, ``--out``)."""
+    parser.add_argument(
+        "--population", type=int, default=0, metavar="ROUNDS",
+        help="instead: train a pursuer against a growing pool of best responses",
+    )  # fmt: skip
+    parser.add_argument(
+        "--population-pursuer", choices=("ppo", "ppo_residual"), default="ppo",
+        help="--population's pursuer: PPO, or PPO's correction to pn (baselines.ppo_residual)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--pursuer-steps", type=int, default=300_000,
+        help="--population: the pursuer's env-steps against the pool each round",
+    )  # fmt: skip
+    parser.add_argument(
+        "--first-steps", type=int, default=None,
+        help="--population's round-0 env-steps against the scripted evader (default: the "
+        "converged track's, 1M)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--config", action="append", default=[], metavar="KEY=VALUE",
+        help="--population: a field of the game's config changed from the paper's, e.g. "
+        "pursuer_turn_rate=0.3 (repeat for several)",
+    )  # fmt: skip
+
+
+def population_from(
+    parser: argparse.ArgumentParser, args: argparse.Namespace, search: SearchBudget, seeds: list
+) -> dict[str, Any]:
+    """Run ``--population`` for each seed into one folder; the merged summary."""
+    folder = Path(args.out or "results/exploit_population")
+    if min(1 if args.first_steps is None else args.first_steps, args.pursuer_steps) < 1:
+        parser.error("--first-steps and --pursuer-steps must be >= 1")
+    try:
+        overrides = parse_overrides(args.config)
+    except ValueError as err:
+        parser.error(str(err))
+    first = {} if args.first_steps is None else {"first_steps": args.first_steps}
+    for seed in seeds:  # (seeds in separate processes into one --out merge too)
+        population(folder / f"seed{seed}", args.population, seed, ppo_steps=args.ppo_steps,
+                   n_eval=args.n_eval, search=search, pursuer_kind=args.population_pursuer,
+                   pursuer_steps=args.pursuer_steps, overrides=overrides,
+                   **first)  # fmt: skip
+        summary = summarise(folder)
     return summary

@@ -7,7 +7,7 @@ import math
 import pytest
 
 import twocars
-from twocars.config import FIELDS, GameConfig, make_config
+from twocars.config import FIELDS, GameConfig, make_config, parse_overrides
 
 
 def test_defaults_are_the_papers():
@@ -64,3 +64,18 @@ def test_presets_and_replace():
     assert cfg.n_pursuers == 2 and cfg.agents[:2] == ["pursuer_0", "pursuer_1"]
     assert GameConfig.from_kwargs(**GameConfig().to_dict()) == GameConfig()
     assert set(GameConfig().to_dict()) == set(FIELDS)
+
+
+def test_command_line_overrides_are_literals_checked_by_field():
+    got = parse_overrides(["pursuer_turn_rate=0.3", "arena=(0, 0, 300, 200)", "target=None"])
+    assert got == {"pursuer_turn_rate": 0.3, "arena": (0, 0, 300, 200), "target": None}
+    assert make_config(**got).arena == (0, 0, 300, 200)
+    assert parse_overrides([]) == {}
+    with pytest.raises(ValueError, match="not KEY=VALUE"):
+        parse_overrides(["pursuer_turn_rate"])
+    with pytest.raises(ValueError, match="not a literal"):
+        parse_overrides(["dt=__import__('os').getcwd()"])  # no code is run
+    with pytest.raises(ValueError, match="unknown config keys"):
+        parse_overrides(["pursuer_turn_rat=0.3"])
+    with pytest.raises(ValueError, match="pursuer_turn_rate"):
+        parse_overrides(["pursuer_turn_rate=-1"])

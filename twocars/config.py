@@ -7,6 +7,7 @@ invalid values with a ``ValueError`` that names the field.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import math
 import numbers
@@ -274,3 +275,25 @@ def make_config(preset: str = "paper", **overrides: Any) -> GameConfig:
     if preset not in PRESETS:
         raise ValueError(f"unknown preset {preset!r}; valid presets: {sorted(PRESETS)}")
     return GameConfig.from_kwargs(**{**PRESETS[preset], **overrides})
+
+
+def parse_overrides(pairs: list[str] | tuple[str, ...]) -> dict[str, Any]:
+    """Config overrides from ``KEY=VALUE`` strings (a command line's ``--config``), each value
+    a Python literal (``ast.literal_eval``: numbers, tuples, None; no code is run), checked by
+    building the config: a malformed pair or an invalid value raises ``ValueError`` naming
+    it."""
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"config override {pair!r} is not KEY=VALUE")
+        try:
+            out[key] = ast.literal_eval(text.strip())
+        except (ValueError, SyntaxError):
+            raise ValueError(
+                f"config override {pair!r}: {text.strip()!r} is not a literal (a number, a "
+                "tuple such as (0, 0, 300, 200), True/False or None)"
+            ) from None
+    make_config(**out)  # the values checked, named by field
+    return out
