@@ -181,6 +181,55 @@ def test_compiled_dubins_paths_are_numpys(scale):
     assert 0 < paths[0][3].sum() < n and (paths[0][1] < 0).any() and (paths[0][1] > 0).any()
 
 
+@pytest.mark.parametrize("scale", [0.5, 1.0, 2.5])
+def test_the_compiled_exact_steering_is_numpys(scale):
+    """``fused.dubins.exact_steering`` (libm's functions, some rows of the poses) steers as
+    numpy's exact paths do: bit for bit where numpy's trigonometry is libm's (as on machines
+    without AVX-512), else within a few ulps of the in-between steering; a full turn, none
+    or a NaN exactly as numpy's everywhere."""
+    import math
+
+    from twocars.dubins import best_cs_inside_batch
+    from twocars.fused import dubins as fused_dubins
+    from twocars.policies import seek_target
+
+    cfg = twocars.make_config()
+    law = seek_target(cfg)
+    radius, step = scale * law.speed / law.turn_rate, law.turn_rate * law.dt
+    rng = np.random.default_rng(17)
+    x0, y0, x1, y1 = cfg.arena
+    n = 50_000
+    x, y = rng.uniform(x0 - 10, x1 + 10, n), rng.uniform(y0 - 10, y1 + 10, n)
+    theta = rng.uniform(-4.0, 4.0, n)
+    x[:5], y[:5] = cfg.target  # on the target
+    x[5], theta[6], y[7] = np.nan, np.inf, -np.inf  # not finite
+    with np.errstate(invalid="ignore"):
+        _, sigma, alpha, _ = best_cs_inside_batch(x, y, theta, radius, *cfg.target, cfg.arena,
+                                                  compiled=False)  # fmt: skip
+        numpys = np.where(alpha < 1e-6, 0.0, sigma * np.minimum(alpha / step, 1.0))
+    rows = np.flatnonzero(rng.random(n) < 0.3)  # some rows, in order, as fused.seek leaves them
+    rows = np.concatenate([np.arange(8), rows[rows >= 8]])
+    out = np.full(n, 7.0)
+    rect = np.array(cfg.arena, dtype=np.float64)
+    fused_dubins.exact_steering(x, y, theta, rows, radius, *cfg.target, rect, step, out)
+    others = np.setdiff1d(np.arange(n), rows)
+    assert (out[others] == 7.0).all()  # only the rows written
+    got, want = out[rows], numpys[rows]
+    assert np.array_equal(np.isnan(got), np.isnan(want)) and np.isnan(want).sum() >= 2
+    finite = ~np.isnan(want)
+    partial = finite & (np.abs(want) < 1) & (want != 0)
+    assert 50 < partial.sum() < finite.sum()  # the in-between steering is exercised
+    assert np.array_equal(got[finite & ~partial], want[finite & ~partial])
+    sample = theta[rows[finite]][:2000]
+    libm = all(np.sin(v) == math.sin(v) and np.cos(v) == math.cos(v) for v in sample)
+    if libm:
+        assert np.array_equal(got[finite], want[finite])
+    else:  # numpy's own SIMD functions: within their last bits
+        assert np.allclose(got[partial], want[partial], rtol=0, atol=1e-12)
+    assert np.array_equal(law._exact(x[rows], y[rows], theta[rows], radius, step), out[rows],
+                          equal_nan=True)  # fmt: skip
+
+
 def test_the_kernels_cache_is_keyed_by_their_sources(monkeypatch, tmp_path):
     """numba checks a cached kernel against its own file only: the cache's folder is named
     by the hash of every kernel source, so an edit of an inlined part elsewhere recompiles."""

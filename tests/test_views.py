@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import twocars
 from twocars.observation import SIZE, Normalizer, bounds
-from twocars.outcomes import PLAYING, TIME_OUT
+from twocars.outcomes import CAPTURED, PLAYING, TIME_OUT
 from twocars.policies import pure_pursuit
 from twocars.single_agent import EvaderEnv, PursuerEnv
 from twocars.vector import EvaderVectorEnv, PursuerVectorEnv, SingleAgentVectorEnv
@@ -117,6 +117,38 @@ def test_vector_env_infos_match_the_single_views(learner, action):
             break
     assert i_one["outcome"] != PLAYING and i_vec["outcome"][0] == i_one["outcome"]
     np.testing.assert_allclose(i_vec["point"][0], i_one["point"], rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("cls", [PursuerVectorEnv, EvaderVectorEnv])
+def test_vector_env_compiled_infos_and_evader_are_numpys(cls, monkeypatch):
+    """The infos built in one compiled pass and the scripted evader's compiled exact paths
+    give numpy's numbers bit for bit, along games with captures and restarts."""
+    from twocars import fused
+
+    if not fused.ENABLED:
+        pytest.skip("numba is not installed (or TWOCARS_NUMBA=0)")
+
+    def play(compiled: bool) -> list:
+        env = cls(num_envs=64)  # the batched arenas' kernels either way (chosen here)
+        monkeypatch.setattr(fused, "ENABLED", compiled)  # the infos', the evader's
+        obs, info = env.reset(seed=3)
+        rng = np.random.default_rng(3)
+        record = [obs, info]
+        for _ in range(300):
+            record += list(env.step(rng.uniform(-1, 1, (64, 1)).astype(np.float32)))
+        monkeypatch.undo()
+        return record
+
+    with_kernels, without = play(True), play(False)
+    codes = np.concatenate([r["outcome"] for r in with_kernels if isinstance(r, dict)])
+    assert (codes == CAPTURED).any() and (codes == PLAYING).any()
+    for a, b in zip(with_kernels, without, strict=True):
+        if isinstance(a, dict):
+            assert a.keys() == b.keys()
+            for key in a:
+                assert a[key].dtype == b[key].dtype and np.array_equal(a[key], b[key]), key
+        else:
+            assert np.array_equal(a, b)
 
 
 def test_vector_env_caps_max_cycles_with_max_episode_steps():

@@ -17,6 +17,7 @@ import numpy as np
 from twocars import fused
 from twocars.config import GameConfig
 from twocars.dubins import best_cs_inside, best_cs_inside_batch
+from twocars.fused import dubins as fused_dubins
 from twocars.fused import seek as fused_seek
 from twocars.observation import index, wrap
 
@@ -81,7 +82,7 @@ class SeekPoint:
     def batch(self, obs: np.ndarray) -> np.ndarray:
         """The steering for many observations at once (rows): with numba, settled where it
         can be without libm (``twocars.fused.seek``: the same steering), the rest by the
-        exact paths (``twocars.fused.dubins``, the numpy version's numbers)."""
+        exact paths in one call (``twocars.fused.dubins.exact_steering``)."""
         x, y, th = (obs[:, k].astype(np.float64) for k in (_X, _Y, _HEADING))
         radius = self.speed / self.turn_rate
         step = self.turn_rate * self.dt
@@ -91,12 +92,21 @@ class SeekPoint:
         rect = np.array(self.arena, dtype=np.float64)
         if fused_seek.steer(x, y, th, radius, *self.point, rect, step, out):
             rows = np.flatnonzero(np.isnan(out))
-            out[rows] = self._exact(x[rows], y[rows], th[rows], radius, step)
+            fused_dubins.exact_steering(x, y, th, rows, radius, *self.point, rect, step, out)
         return out
 
     def _exact(
         self, x: np.ndarray, y: np.ndarray, th: np.ndarray, radius: float, step: float
     ) -> np.ndarray:
+        """The steering by the exact paths (1-d float64 arrays): compiled with libm's
+        functions (``twocars.fused.dubins.exact_steering``) where numba is, else numpy's."""
+        if fused.ENABLED:
+            x, y, th = (np.ascontiguousarray(v, dtype=np.float64) for v in (x, y, th))
+            out = np.empty(len(x))
+            rows = np.arange(len(x))
+            rect = np.array(self.arena, dtype=np.float64)
+            fused_dubins.exact_steering(x, y, th, rows, radius, *self.point, rect, step, out)
+            return out
         _, sigma, alpha, _ = best_cs_inside_batch(x, y, th, radius, *self.point, self.arena)
         return np.where(alpha < 1e-6, 0.0, sigma * np.minimum(alpha / step, 1.0))
 

@@ -38,6 +38,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from twocars import fused
 from twocars.batch import BatchGame
 from twocars.config import GameConfig, is_integer, make_config
 from twocars.env import PursuitEvasionEnv
@@ -225,19 +226,23 @@ class SingleAgentVectorEnv(VectorEnv):
     def _infos(self, code: np.ndarray) -> dict[str, Any]:
         """The learner's infos, stacked (see the module's docstring)."""
         game, car, n = self.game, self._car, self.num_envs
-        pose, point = np.empty((n, 3)), np.empty((n, 2))  # column by column: no strided copy
-        pose[:, 0] = point[:, 0] = game.x[:, car]
-        pose[:, 1] = point[:, 1] = game.y[:, car]
-        pose[:, 2] = game.heading[:, car]
-        if car < game.n_p:  # a pursuer's capture: the evader's position, as the single env
-            captured = np.flatnonzero(code == CAPTURED)  # few: cheaper than a mask's copy
-            point[captured] = game.capture_point[captured]
-        infos: dict[str, Any] = {
-            "pose": pose,
-            "outcome": code.astype(int),
-            "time": game.steps * float(self.config.dt),
-            "point": point,
-        }
+        pose, point = np.empty((n, 3)), np.empty((n, 2))
+        outcome: np.ndarray
+        time: np.ndarray
+        if fused.ENABLED:  # one pass (12 numpy calls cost 0.1 ms at 4096 games, measured)
+            outcome, time = np.empty(n, dtype=int), np.empty(n)
+            fused.learner_infos(game.x, game.y, game.heading, game.steps, game.capture_point,
+                                code, car, car < game.n_p, float(self.config.dt), pose, point,
+                                outcome, time)  # fmt: skip
+        else:  # column by column: no strided copy
+            pose[:, 0] = point[:, 0] = game.x[:, car]
+            pose[:, 1] = point[:, 1] = game.y[:, car]
+            pose[:, 2] = game.heading[:, car]
+            if car < game.n_p:  # a pursuer's capture: the evader's position, as the single env
+                captured = np.flatnonzero(code == CAPTURED)  # few: cheaper than a mask's copy
+                point[captured] = game.capture_point[captured]
+            outcome, time = code.astype(int), game.steps * float(self.config.dt)
+        infos: dict[str, Any] = {"pose": pose, "outcome": outcome, "time": time, "point": point}
         every = np.ones(n, dtype=np.bool_)
         for key in list(infos):
             infos[f"_{key}"] = every.copy()

@@ -33,7 +33,7 @@ from twocars.fused.numbers import (
     coefficients,
     constants,
 )
-from twocars.fused.observe import bearings, observe
+from twocars.fused.observe import bearings, learner_infos, observe
 from twocars.fused.rules import resolve
 from twocars.fused.step import after_physics, move, poses_ok, restart
 
@@ -46,6 +46,7 @@ __all__ = [
     "bearings",
     "coefficients",
     "constants",
+    "learner_infos",
     "move",
     "observe",
     "poses_ok",

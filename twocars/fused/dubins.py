@@ -4,7 +4,9 @@ that stay inside the arena, for many poses, in two passes around numpy's trigono
 numpy computes the sines, cosines, arccosines and arctangents (its SIMD code, the numbers
 of the numpy version); the kernels do the rest of the arithmetic in the numpy version's
 order, one pose at a time, with no temporaries. The two give the same paths bit for bit
-(tested).
+(tested). ``exact_steering``: the same passes for a few poses in one call, with libm's
+functions (the single env's ``math``), for the poses ``twocars.fused.seek`` leaves to the
+exact path.
 """
 
 from __future__ import annotations
@@ -137,3 +139,39 @@ def best_cs_inside_batch(
     rect_array = np.array(rect, dtype=np.float64)
     _paths(x, theta, float(radius), rect_array, parts, gamma, beta, _EXTREMES, out)
     return out[0], out[1], out[2], out[3].astype(bool)
+
+
+@inline
+def _turn_share(alpha: float, step: float) -> float:
+    """min(alpha / step, 1) as numpy's ``minimum`` (NaN stays NaN)."""
+    r = alpha / step
+    return 1.0 if r > 1.0 else r
+
+
+@jit
+def exact_steering(
+    x: np.ndarray, y: np.ndarray, theta: np.ndarray, rows: np.ndarray, radius: float,
+    tx: float, ty: float, rect: np.ndarray, step: float, out: np.ndarray,
+) -> None:  # fmt: skip
+    """``SeekPoint``'s steering of the poses ``rows`` into ``out[rows]``: ``_centres`` and
+    ``_paths`` with libm's sine, cosine, arccosine and arctangent, one number at a time (the
+    functions of ``math``, which numpy's are where it has no SIMD code of its own: tested),
+    then a full turn up to the tangent, 0 on it. One call for the ~1% of an evader's poses
+    that need the exact path: numpy's fixed cost per call was most of theirs (measured)."""
+    m = len(rows)
+    xs, ys, ts, sin_t, cos_t = np.empty(m), np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    for j in range(m):
+        xs[j], ys[j], ts[j] = x[rows[j]], y[rows[j]], theta[rows[j]]
+        sin_t[j], cos_t[j] = math.sin(ts[j]), math.cos(ts[j])
+    parts = np.empty((2, 6, m))
+    _centres(xs, ys, sin_t, cos_t, radius, tx, ty, parts)
+    gamma, beta = np.empty((2, m)), np.empty((2, m))
+    for s in range(2):
+        for j in range(m):
+            gamma[s, j] = math.acos(parts[s, 5, j])  # clipped to [-1, 1] by _centres
+            beta[s, j] = math.atan2(parts[s, 3, j], parts[s, 2, j])
+    path = np.empty((4, m))
+    _paths(xs, ts, radius, rect, parts, gamma, beta, _EXTREMES, path)
+    for j in range(m):  # SeekPoint._exact's where(alpha < 1e-6, 0, sigma min(alpha / step, 1))
+        alpha, turn = path[2, j], _turn_share(path[2, j], step)
+        out[rows[j]] = 0.0 if alpha < 1e-6 else path[1, j] * turn
