@@ -116,6 +116,7 @@ class SingleAgentVectorEnv(VectorEnv):
         # the other cars' columns: a slice where they are consecutive (views, not copies)
         contiguous = rest == list(range(rest[0], rest[-1] + 1)) if rest else False
         self._rest: list[int] | slice = slice(rest[0], rest[-1] + 1) if contiguous else rest
+        self._rest_index = np.array(rest, dtype=np.intp)
         self.num_envs = int(num_envs)
         self.game = BatchGame(self.config, self.num_envs)
         low, high = bounds(self.config)
@@ -176,24 +177,37 @@ class SingleAgentVectorEnv(VectorEnv):
                 f"actions must be real numbers of shape ({self.num_envs}, 1) or "
                 f"({self.num_envs},), got {actions.dtype} of shape {actions.shape}"
             )
-        game, car, rest = self.game, self._car, self._rest
-        steering = np.zeros((self.num_envs, game.n_cars))
-        steering[:, rest] = steer_many(self._laws, self._obs[:, rest], game.alive[:, rest])
-        steering[:, car] = actions.astype(np.float64).reshape(self.num_envs)
-        steering[self._done] = 0.0
+        game, car, rest, n = self.game, self._car, self._rest, self.num_envs
+        others = steer_many(self._laws, self._obs[:, rest], game.alive[:, rest])
+        learner = actions.astype(np.float64).reshape(n)
+        if fused.ENABLED:  # one pass each (twocars.fused.views: the same numbers)
+            steering = np.empty((n, game.n_cars))
+            fused.joint_steering(learner, others, car, self._rest_index, self._done, steering)
+        else:
+            steering = np.zeros((n, game.n_cars))
+            steering[:, rest], steering[:, car] = others, learner
+            steering[self._done] = 0.0
         obs, rewards, terminated, truncated, outcome = game.step(steering)
-        reward = rewards[:, car].copy()
-        term, trunc = terminated[:, car].copy(), truncated[:, car].copy()
-        code = outcome[:, car].copy()
         fresh = np.flatnonzero(self._done)
         if len(fresh):  # next-step autoreset of the games that ended last step
             game.reset_poses(self._starts.take(len(fresh)), fresh)
             obs[fresh] = game.observe(fresh)
+        if fused.ENABLED and self._normalize is None:
+            view = np.empty((n, obs.shape[2]), dtype=np.float32)
+            reward, code = np.empty(n), np.empty(n, dtype=np.int64)
+            term, trunc = np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+            fused.learner_outputs(obs, rewards, terminated, truncated, outcome, car,
+                                  self._done, view, reward, term, trunc, code)  # fmt: skip
+        else:
+            reward = rewards[:, car].copy()
+            term, trunc = terminated[:, car].copy(), truncated[:, car].copy()
+            code = outcome[:, car].copy()
             reward[fresh], term[fresh], trunc[fresh], code[fresh] = 0.0, False, False, 0
+            view = self._view(obs)
         self._record(fresh)
         self._done = term | trunc
         self._obs = obs
-        return self._view(obs), reward, term, trunc, self._infos(code)
+        return view, reward, term, trunc, self._infos(code)
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]  # one image, not a tuple
         """The first arenas (up to ``RENDERED``) on a grid, one H x W x 3 uint8 image (with
@@ -250,6 +264,8 @@ class SingleAgentVectorEnv(VectorEnv):
 
     def _record(self, fresh: np.ndarray) -> None:
         """Extend the trails of the drawn arenas; restart those of the ones just reset."""
+        if not self._renderers:
+            return
         restarted = set(fresh.tolist())
         for a, renderer in enumerate(self._renderers):
             if a in restarted:

@@ -33,9 +33,10 @@ from twocars.fused.numbers import (
     coefficients,
     constants,
 )
-from twocars.fused.observe import bearings, learner_infos, observe
+from twocars.fused.observe import bearings, observe
 from twocars.fused.rules import resolve
 from twocars.fused.step import after_physics, move, poses_ok, restart
+from twocars.fused.views import joint_steering, learner_infos, learner_outputs
 
 __all__ = [
     "AVAILABLE",
@@ -46,7 +47,9 @@ __all__ = [
     "bearings",
     "coefficients",
     "constants",
+    "joint_steering",
     "learner_infos",
+    "learner_outputs",
     "move",
     "observe",
     "poses_ok",

@@ -10,7 +10,6 @@ import numpy as np
 from twocars.fused.arctan import atan2_series, libm_bearing32, libm_eps32, round32
 from twocars.fused.numbers import clip, inline, jit, wrap
 from twocars.observation import index
-from twocars.outcomes import CAPTURED
 
 # the observation's entries by name (numba takes module-level ints as constants)
 _ENTRIES = (
@@ -181,23 +180,3 @@ def bearings(
             else:
                 h = heading[rows[j], i]
                 obs[j, i, T_ANGLE] = libm_bearing32(h, args[1, j, i], args[3, j, i])
-
-
-@jit
-def learner_infos(
-    x: np.ndarray, y: np.ndarray, heading: np.ndarray, steps: np.ndarray,
-    capture_point: np.ndarray, code: np.ndarray, car: int, pursuer: bool, dt: float,
-    pose: np.ndarray, point: np.ndarray, outcome: np.ndarray, time: np.ndarray,
-) -> None:  # fmt: skip
-    """The Gymnasium vector env's infos of car ``car`` in every arena in one pass
-    (``twocars.vector``, its numpy version's numbers): its pose; the capture point where a
-    ``pursuer``'s ``code`` is a capture, else its own position; the outcome codes; the game
-    time, steps x dt."""
-    for a in range(len(code)):
-        px, py = x[a, car], y[a, car]
-        pose[a, 0], pose[a, 1], pose[a, 2] = px, py, heading[a, car]
-        if pursuer and code[a] == CAPTURED:
-            px, py = capture_point[a, 0], capture_point[a, 1]
-        point[a, 0], point[a, 1] = px, py
-        outcome[a] = code[a]
-        time[a] = steps[a] * dt
