@@ -16,7 +16,9 @@ found against the given pursuers; more plans can only lower the bound.
 A pursuer is named as ``--pursuers`` takes it: a fixed law or learner by name, with
 hyper-parameters after colons (``pn:gain=5:pursuit=1``), or a saved agent (``.npz``). The
 report also counts the starts every pursuer given loses to its planner: losses shared by
-pursuers that steer differently are the start's, not one law's.
+pursuers that steer differently are the start's, not one law's. ``--config KEY=VALUE``
+plays a variant of the game (e.g. ``pursuer_turn_rate=0.3``: a pursuer that can turn around
+inside the arena), the starts drawn in it.
 """
 
 from __future__ import annotations

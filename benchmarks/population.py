@@ -4,11 +4,13 @@
 proportional navigation's on the same starts (``benchmarks.exploit``).
 
     python -m benchmarks.exploit --population 3 [--seeds 0,1,2] [--ppo-steps 1000000] [--n-eval 300]
+                                 [--config pursuer_turn_rate=0.3]  # a variant of the game
 
 Each seed writes ``<out>/seed<k>/population.json``; ``summarise(out)`` (run after each seed,
 so seeds run as separate processes into one folder merge) writes ``<out>/summary.json``:
 per round, the population pursuer's capture rate against its best response over the seeds
-found, beside the reference's against its own, each with a BCa interval over the seeds.
+found, beside the reference's against its own, each with a BCa interval over the seeds;
+``benchmarks.population_figure`` draws them.
 """
 
 from __future__ import annotations
