@@ -142,8 +142,9 @@ def bound(
         print(f"{name}: captures {captured.mean():.3f} against its planner; "
               f"{int(found.sum())} of the plans escape every interception "
               f"({int((found & captured).sum())} of them captured by {name})")  # fmt: skip
-    result = {"n_eval": n_eval, "config": dict(overrides or {}), "pursuers": rows, "escape_every_interception": int(free.sum()),
-              "ceiling": float(1.0 - free.mean()), "lost_by_every_pursuer": int(lost_by_all.sum())}  # fmt: skip
+    result = {"n_eval": n_eval, "config": dict(overrides or {}), "pursuers": rows,
+              "escape_every_interception": int(free.sum()), "ceiling": float(1.0 - free.mean()),
+              "lost_by_every_pursuer": int(lost_by_all.sum())}  # fmt: skip
     print(f"ceiling on the capture rate against a best response: {result['ceiling']:.3f} "
           f"({int(free.sum())} of {n_eval} starts escape every interception); "
           f"{int(lost_by_all.sum())} starts lost by every pursuer given")  # fmt: skip

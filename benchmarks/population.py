@@ -196,7 +196,10 @@ def population_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def population_from(
-    parser: argparse.ArgumentParser, args: argparse.Namespace, search: SearchBudget, seeds: list
+    parser: argparse.ArgumentParser,
+    args: argparse.Namespace,
+    search: SearchBudget,
+    seeds: list[int],
 ) -> dict[str, Any]:
     """Run ``--population`` for each seed into one folder; the merged summary."""
     folder = Path(args.out or "results/exploit_population")

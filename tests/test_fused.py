@@ -220,8 +220,10 @@ def test_the_compiled_exact_steering_is_numpys(scale):
     partial = finite & (np.abs(want) < 1) & (want != 0)
     assert 50 < partial.sum() < finite.sum()  # the in-between steering is exercised
     assert np.array_equal(got[finite & ~partial], want[finite & ~partial])
-    sample = theta[rows[finite]][:2000]
-    libm = all(np.sin(v) == math.sin(v) and np.cos(v) == math.cos(v) for v in sample)
+    sample, u = theta[rows[finite]][:2000], rng.uniform(-1.0, 1.0, (2, 2000))
+    libm = all(np.sin(v) == math.sin(v) and np.cos(v) == math.cos(v) for v in sample) and all(
+        np.arccos(a) == math.acos(a) and np.arctan2(a, b) == math.atan2(a, b) for a, b in u.T
+    )
     if libm:
         assert np.array_equal(got[finite], want[finite])
     else:  # numpy's own SIMD functions: within their last bits
