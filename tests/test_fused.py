@@ -465,7 +465,8 @@ def test_the_settled_evader_steering_is_the_exact_paths(scale):
         x, y, theta = (np.ascontiguousarray(rows[:, k], dtype=np.float64) for k in range(3))
         exact = law._exact(x, y, theta, radius, step)
         out = np.empty(len(x))
-        unsettled = seek.steer(x, y, theta, radius, tx, ty, np.array(cfg.arena), step, out)
+        alive = np.ones(len(x), dtype=bool)
+        unsettled = seek.steer(x, y, theta, alive, radius, tx, ty, np.array(cfg.arena), step, out)
         settled = ~np.isnan(out)
         assert unsettled == (~settled).sum() and settled.mean() >= most
         assert np.array_equal(out[settled], exact[settled])
@@ -501,7 +502,11 @@ def test_the_vector_envs_games_are_the_same_with_the_evader_settled_or_exact(mon
         return record
 
     settled = play()
-    monkeypatch.setattr(seek, "_choose", lambda x, y, theta, step, paths, flags, out: (
-        out.fill(np.nan), len(x))[1])  # fmt: skip
+
+    def unsettled(x, y, theta, alive, step, paths, flags, out):
+        out[:] = np.where(alive, np.nan, 0.0)
+        return int(alive.sum())
+
+    monkeypatch.setattr(seek, "_choose", unsettled)
     exact = play()
     assert all(np.array_equal(a, b) for a, b in zip(settled, exact, strict=True))

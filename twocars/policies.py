@@ -84,13 +84,33 @@ class SeekPoint:
         can be without libm (``twocars.fused.seek``: the same steering), the rest by the
         exact paths in one call (``twocars.fused.dubins.exact_steering``)."""
         x, y, th = (obs[:, k].astype(np.float64) for k in (_X, _Y, _HEADING))
-        radius = self.speed / self.turn_rate
-        step = self.turn_rate * self.dt
         if not fused.ENABLED:
-            return self._exact(x, y, th, radius, step)
+            return self._exact(x, y, th, self.speed / self.turn_rate, self.turn_rate * self.dt)
+        return self._settled(x, y, th, np.ones(len(x), dtype=np.bool_))
+
+    def batch_alive(self, obs: np.ndarray, alive: np.ndarray) -> np.ndarray:
+        """``batch`` of the rows whose car is ``alive`` (1-d bool), 0 for the others: with
+        numba, read from ``obs`` where it lies (a strided column of the game's observations
+        is fine), with no rows copied out (``steer_many`` calls this)."""
+        if not fused.ENABLED:
+            out = np.zeros(len(obs))
+            rows = np.flatnonzero(alive)
+            if len(rows):
+                out[rows] = self.batch(obs[rows])
+            return out
+        xyt = np.empty((3, len(obs)))
+        fused_seek.gather(obs, _X, _Y, _HEADING, xyt)
+        return self._settled(xyt[0], xyt[1], xyt[2], alive)
+
+    def _settled(
+        self, x: np.ndarray, y: np.ndarray, th: np.ndarray, alive: np.ndarray
+    ) -> np.ndarray:
+        """With numba: settled without libm where it can be (``twocars.fused.seek``), the
+        rest by the exact paths in one call; 0 where not ``alive``."""
+        radius, step = self.speed / self.turn_rate, self.turn_rate * self.dt
         out = np.empty(len(x))
         rect = np.array(self.arena, dtype=np.float64)
-        if fused_seek.steer(x, y, th, radius, *self.point, rect, step, out):
+        if fused_seek.steer(x, y, th, alive, radius, *self.point, rect, step, out):
             rows = np.flatnonzero(np.isnan(out))
             fused_dubins.exact_steering(x, y, th, rows, radius, *self.point, rect, step, out)
         return out
@@ -150,6 +170,9 @@ def steer_many(
     followed step by step: ``benchmarks.plan_follower``)."""
     out = np.zeros(obs.shape[:2])
     for i, policy in enumerate(policies):
+        if alive is not None and steps is None and hasattr(policy, "batch_alive"):
+            out[:, i] = policy.batch_alive(obs[:, i], alive[:, i])  # reads obs in place
+            continue
         rows = np.arange(obs.shape[0]) if alive is None else np.flatnonzero(alive[:, i])
         if steps is not None and hasattr(policy, "batch_clocked"):
             if len(rows):

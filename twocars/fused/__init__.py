@@ -35,6 +35,7 @@ from twocars.fused.numbers import (
 )
 from twocars.fused.observe import bearings, observe
 from twocars.fused.rules import resolve
+from twocars.fused.starts import draw_starts
 from twocars.fused.step import after_physics, move, poses_ok, restart
 from twocars.fused.views import joint_steering, learner_infos, learner_outputs
 
@@ -47,6 +48,7 @@ __all__ = [
     "bearings",
     "coefficients",
     "constants",
+    "draw_starts",
     "joint_steering",
     "learner_infos",
     "learner_outputs",

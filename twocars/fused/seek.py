@@ -80,26 +80,6 @@ def _sines(theta: np.ndarray, sin_cos: np.ndarray) -> None:
         sin_cos[0, k], sin_cos[1, k] = _sin_cos(theta[k])
 
 
-@jit
-def _circle(
-    x: np.ndarray, y: np.ndarray, sin_cos: np.ndarray, radius: float, sigma: float,
-    tx: float, ty: float, part: np.ndarray,
-) -> None:  # fmt: skip
-    """The second pass, for the turn ``sigma``, with no branch (SIMD code): the turning
-    circle's centre cx, cy, the target seen from it dx, dy, dc2 and the tangent's final
-    heading beta - sigma (gamma - pi / 2), into ``part[0:6]``
-    (``twocars.dubins.best_cs_inside_batch``'s steps; arccos(u) = atan2(sqrt(1 - u^2), u))."""
-    for k in range(len(x)):
-        cx = x[k] - (sigma * radius) * sin_cos[0, k]
-        cy = y[k] + (sigma * radius) * sin_cos[1, k]
-        dx, dy = tx - cx, ty - cy
-        dc2 = dx * dx + dy * dy
-        u = min(radius / math.sqrt(dc2), 1.0)
-        gamma = _atan2(math.sqrt((1.0 - u) * (1.0 + u)), u)
-        part[0, k], part[1, k], part[2, k], part[3, k], part[4, k] = cx, cy, dx, dy, dc2
-        part[5, k] = _atan2(dy, dx) - sigma * (gamma - _HALF_PI)
-
-
 @inline
 def _clear(a: float, b: float) -> bool:
     """a and b differ by more than ``MARGIN``: a comparison of them is settled."""
@@ -114,46 +94,62 @@ def _turn(v: float) -> tuple[float, bool]:
     return m, _clear(m, 0.0) & _clear(m, TAU)
 
 
+@jit
+def gather(obs: np.ndarray, ix: int, iy: int, ih: int, xyt: np.ndarray) -> None:
+    """Each row's x, y and heading (entries ``ix``, ``iy``, ``ih`` of ``obs``, (n, SIZE): a
+    column of the game's (n, cars, SIZE) observations, strided) as float64 into ``xyt``
+    (3, n): one pass where numpy's rows copied out and three ``astype`` took 0.13 ms at 4096
+    games (measured)."""
+    for k in range(obs.shape[0]):
+        xyt[0, k], xyt[1, k], xyt[2, k] = obs[k, ix], obs[k, iy], obs[k, ih]
+
+
 def steer(
-    x: np.ndarray, y: np.ndarray, theta: np.ndarray, radius: float, tx: float, ty: float,
-    rect: np.ndarray, step: float, out: np.ndarray,
+    x: np.ndarray, y: np.ndarray, theta: np.ndarray, alive: np.ndarray, radius: float,
+    tx: float, ty: float, rect: np.ndarray, step: float, out: np.ndarray,
 ) -> int:  # fmt: skip
     """``SeekPoint.batch``'s steering of each pose (1-d float64 arrays) into ``out`` where
-    it is settled (+-1 or 0), NaN where the exact path must decide; returns how many are
-    NaN."""
+    it is settled (+-1 or 0), 0 where not ``alive`` (a car out of its game), NaN where the
+    exact path must decide; returns how many are NaN."""
     n = len(x)
-    sin_cos, part = np.empty((2, n)), np.empty((6, n))
+    sin_cos = np.empty((2, n))
     _sines(theta, sin_cos)
     paths = np.empty((2, 2, n))  # (length, alpha) of each turn
     flags = np.empty((2, 2, n), dtype=np.bool_)  # (inside, settled) of each turn
     for s, sigma in enumerate((1.0, -1.0)):
-        _circle(x, y, sin_cos, radius, sigma, tx, ty, part)
-        _path(part, theta, radius, sigma, rect, paths[s], flags[s])
-    return _choose(x, y, theta, step, paths, flags, out)
+        _path(x, y, theta, sin_cos, radius, sigma, tx, ty, rect, paths[s], flags[s])
+    return _choose(x, y, theta, alive, step, paths, flags, out)
 
 
 @jit
 def _path(
-    part: np.ndarray, theta: np.ndarray, radius: float, sigma: float, rect: np.ndarray,
-    path: np.ndarray, flag: np.ndarray,
+    x: np.ndarray, y: np.ndarray, theta: np.ndarray, sin_cos: np.ndarray, radius: float,
+    sigma: float, tx: float, ty: float, rect: np.ndarray, path: np.ndarray, flag: np.ndarray,
 ) -> None:  # fmt: skip
-    """The third pass, for the turn ``sigma``, with no branch (SIMD code): its length and
-    arc (``twocars.fused.dubins._paths``' numbers), whether it stays inside the arena, and
-    whether each comparison that decided those is settled (``MARGIN``)."""
+    """The second pass, for the turn ``sigma``, with no branch (SIMD code): the turning
+    circle's centre, the tangent's final heading, the path's length and arc
+    (``twocars.fused.dubins``' ``_centres`` and ``_paths``' numbers, the arccosine of
+    radius / dc as atan2(straight, radius)), whether it stays inside the arena, and whether
+    each comparison that decided those is settled (``MARGIN``)."""
     x0, y0, x1, y1 = rect[0], rect[1], rect[2], rect[3]
     r2 = radius * radius
     for k in range(len(theta)):  # & rather than and: no branch
-        cx, cy, dx, dy, dc2 = part[0, k], part[1, k], part[2, k], part[3, k], part[4, k]
         th = theta[k]
+        cx = x[k] - (sigma * radius) * sin_cos[0, k]
+        cy = y[k] + (sigma * radius) * sin_cos[1, k]
+        dx, dy = tx - cx, ty - cy
+        dc2 = dx * dx + dy * dy
         dc = math.sqrt(dc2)
+        rest = dc2 - r2
+        straight = math.sqrt(rest if rest > 0.0 else 0.0)
+        gamma = _atan2(straight, radius)  # arccos(radius / dc); 0 inside the circle
+        final = _atan2(dy, dx) - sigma * (gamma - _HALF_PI)  # the tangent's heading
         feasible = dc >= radius
         # settled, and clear of a target on the circle, where the arccosine's slope grows
         ok = _clear(dc, radius) & ((dc - radius > 1e-6 * radius) | (dc < radius))
-        alpha, clear = _turn(sigma * (part[5, k] - th))
+        alpha, clear = _turn(sigma * (final - th))
         ok &= clear & _clear(alpha, TAU - 1e-9)
         alpha = 0.0 if alpha > TAU - 1e-9 else alpha
-        rest = dc2 - r2
-        straight = math.sqrt(rest if rest > 0.0 else 0.0)
         scale = radius / dc2
         ex = cx + scale * (radius * dx + sigma * straight * dy)
         ey = cy + scale * (radius * dy - sigma * straight * dx)
@@ -185,13 +181,13 @@ def _path(
 
 @jit
 def _choose(
-    x: np.ndarray, y: np.ndarray, theta: np.ndarray, step: float, paths: np.ndarray,
-    flags: np.ndarray, out: np.ndarray,
+    x: np.ndarray, y: np.ndarray, theta: np.ndarray, alive: np.ndarray, step: float,
+    paths: np.ndarray, flags: np.ndarray, out: np.ndarray,
 ) -> int:  # fmt: skip
     """The last pass: the path the exact one takes (an arc inside first, then the shorter)
-    and its steering, where every comparison is settled."""
+    and its steering, where every comparison is settled; 0 for the cars not alive."""
     unsettled = 0
-    for k in range(len(x)):
+    for k in range(len(x)):  # no branch but the selects (SIMD code)
         la, aa, lb, ab = paths[0, 0, k], paths[0, 1, k], paths[1, 0, k], paths[1, 1, k]
         ia, ib = flags[0, 0, k], flags[1, 0, k]
         ok = flags[0, 1, k] & flags[1, 1, k]
@@ -199,11 +195,11 @@ def _choose(
         ok &= (ia != ib) | (la == np.inf) | (lb == np.inf) | _clear(la, lb)
         take_b = (lb < la) if ia == ib else ib
         alpha = ab if take_b else aa
-        if ok & (alpha < 1e-6) & _clear(alpha, 1e-6):
-            out[k] = 0.0
-        elif ok & (alpha >= step) & _clear(alpha, step):
-            out[k] = -1.0 if take_b else 1.0
-        else:
-            out[k] = np.nan
-            unsettled += 1
+        straight_on = ok & (alpha < 1e-6) & _clear(alpha, 1e-6)
+        full = ok & (alpha >= step) & _clear(alpha, step)
+        turn = -1.0 if take_b else 1.0
+        value = 0.0 if straight_on else (turn if full else np.nan)
+        playing = alive[k]
+        out[k] = value if playing else 0.0
+        unsettled += playing & ~straight_on & ~full
     return unsettled
