@@ -468,7 +468,7 @@ def test_the_settled_evader_steering_is_the_exact_paths(scale):
         alive = np.ones(len(x), dtype=bool)
         unsettled = seek.steer(x, y, theta, alive, radius, tx, ty, np.array(cfg.arena), step, out)
         settled = ~np.isnan(out)
-        assert unsettled == (~settled).sum() and settled.mean() >= most
+        assert np.array_equal(unsettled, np.flatnonzero(~settled)) and settled.mean() >= most
         assert np.array_equal(out[settled], exact[settled])
         assert set(np.unique(out[settled])) <= {-1.0, 0.0, 1.0}
     law_scaled = type(law)(law.point, law.turn_rate, law.speed * scale, law.dt, law.arena)
@@ -503,8 +503,9 @@ def test_the_vector_envs_games_are_the_same_with_the_evader_settled_or_exact(mon
 
     settled = play()
 
-    def unsettled(x, y, theta, alive, step, paths, flags, out):
+    def unsettled(x, y, theta, alive, step, paths, flags, out, rows):
         out[:] = np.where(alive, np.nan, 0.0)
+        rows[: alive.sum()] = np.flatnonzero(alive)
         return int(alive.sum())
 
     monkeypatch.setattr(seek, "_choose", unsettled)

@@ -58,3 +58,49 @@ def test_the_evader_read_in_place_is_its_batch_of_the_rows_alive(monkeypatch):
         monkeypatch.setattr(fused, "ENABLED", enabled)
         assert np.array_equal(law.batch_alive(obs[:, 1], alive[:, 1]), expected)
         assert np.array_equal(steer_many([law], obs[:, 1:], alive[:, 1:])[:, 0], expected)
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2}, {"target": None}])
+def test_compiled_start_conditions_on_their_edges_are_numpys(kwargs):
+    """Candidates on the edges the compiled test settles by libm (a distance equal to the
+    least allowed, a pursuer as far from the target as the evader, an evader square to its
+    pursuer's heading) and a hair off them: ``conditions_batch``'s mask."""
+    from twocars.starts import conditions_batch
+
+    cfg = twocars.make_config(**kwargs)
+    rng = np.random.default_rng(8)
+    x0, y0, x1, y1 = cfg.arena
+    m, c, n_p = cfg.start_margin, len(cfg.agents), cfg.n_pursuers
+    k = 6000
+    pose = np.stack(
+        [rng.uniform(x0 + m, x1 - m, (k, c)), rng.uniform(y0 + m, y1 - m, (k, c)),
+         rng.uniform(-np.pi, np.pi, (k, c))], axis=-1,
+    )  # fmt: skip
+    hair = rng.choice([0.0, 1e-15, -1e-15, 1e-12, -1e-12, 1e-9, -1e-9], k)
+    third = k // 3
+    # the first evader at the least distance (times 1 + hair) straight ahead of pursuer 0
+    d = cfg.start_min_distance * (1.0 + hair[:third])
+    pose[:third, n_p, 0] = pose[:third, 0, 0] + d * np.cos(pose[:third, 0, 2])
+    pose[:third, n_p, 1] = pose[:third, 0, 1] + d * np.sin(pose[:third, 0, 2])
+    # square to pursuer 0's heading, a hair in front or behind
+    side = slice(third, 2 * third)
+    h = pose[side, 0, 2]
+    along = 60.0 * hair[side]
+    pose[side, n_p, 0] = pose[side, 0, 0] - 60.0 * np.sin(h) + along * np.cos(h)
+    pose[side, n_p, 1] = pose[side, 0, 1] + 60.0 * np.cos(h) + along * np.sin(h)
+    if cfg.target is not None:  # pursuer 0 mirrored through the target's vertical
+        tx, ty = cfg.target
+        rest = slice(2 * third, k)
+        pose[rest, 0, 0] = 2 * tx - pose[rest, n_p, 0] * (1.0 + hair[rest])
+        pose[rest, 0, 1] = pose[rest, n_p, 1]
+    x0m, y0m = x0 + m, y0 + m
+    bounds = np.array([x0m, y0m, x1 - m, y1 - m])
+    tx, ty = cfg.target or (0.0, 0.0)
+    ok = np.empty(k, dtype=bool)
+    fused.starts.conditions(
+        pose, n_p, bounds, cfg.start_min_distance, cfg.capture_radius, cfg.target is not None,
+        tx, ty, cfg.car_radius + cfg.target_radius + m, ok,
+    )  # fmt: skip
+    expected = conditions_batch(cfg, pose)
+    assert np.array_equal(ok, expected)
+    assert 0 < expected[:third].sum() < third and 0 < expected[side].sum() < third

@@ -110,8 +110,8 @@ class SeekPoint:
         radius, step = self.speed / self.turn_rate, self.turn_rate * self.dt
         out = np.empty(len(x))
         rect = np.array(self.arena, dtype=np.float64)
-        if fused_seek.steer(x, y, th, alive, radius, *self.point, rect, step, out):
-            rows = np.flatnonzero(np.isnan(out))
+        rows = fused_seek.steer(x, y, th, alive, radius, *self.point, rect, step, out)
+        if len(rows):
             fused_dubins.exact_steering(x, y, th, rows, radius, *self.point, rect, step, out)
         return out
 

@@ -140,7 +140,7 @@ def conditions_batch(config: GameConfig, poses: np.ndarray) -> np.ndarray:
 def _draw(config: GameConfig, rng: np.random.Generator, chunk: int) -> np.ndarray:
     """``chunk`` candidates drawn uniformly inside the margins; those meeting
     ``conditions_batch``, in order. Compiled where numba is (``twocars.fused.starts``: the
-    same starts, 10x faster, measured), else numpy's."""
+    same starts, 6x faster, measured), else numpy's."""
     x0, y0, x1, y1 = config.arena
     m = config.start_margin
     low = np.array([x0 + m, y0 + m, -math.pi])

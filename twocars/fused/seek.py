@@ -59,7 +59,7 @@ def _horner10(z: float, c: tuple[float, ...]) -> float:
 
 
 @inline
-def _sin_cos(theta: float) -> tuple[float, float]:
+def sin_cos_series(theta: float) -> tuple[float, float]:
     """sin and cos of |theta| <= a few turns, to about 1e-16 (Taylor series on [-pi/4, pi/4]
     after a reduction by quarter turns). No branch: SIMD code in a loop."""
     k = math.floor(theta / _HALF_PI + 0.5)
@@ -77,7 +77,7 @@ def _sin_cos(theta: float) -> tuple[float, float]:
 def _sines(theta: np.ndarray, sin_cos: np.ndarray) -> None:
     """The first pass (SIMD code): each pose's sin and cos into ``sin_cos[0:2]``."""
     for k in range(len(theta)):
-        sin_cos[0, k], sin_cos[1, k] = _sin_cos(theta[k])
+        sin_cos[0, k], sin_cos[1, k] = sin_cos_series(theta[k])
 
 
 @inline
@@ -107,10 +107,10 @@ def gather(obs: np.ndarray, ix: int, iy: int, ih: int, xyt: np.ndarray) -> None:
 def steer(
     x: np.ndarray, y: np.ndarray, theta: np.ndarray, alive: np.ndarray, radius: float,
     tx: float, ty: float, rect: np.ndarray, step: float, out: np.ndarray,
-) -> int:  # fmt: skip
+) -> np.ndarray:  # fmt: skip
     """``SeekPoint.batch``'s steering of each pose (1-d float64 arrays) into ``out`` where
     it is settled (+-1 or 0), 0 where not ``alive`` (a car out of its game), NaN where the
-    exact path must decide; returns how many are NaN."""
+    exact path must decide; returns the indices of those (ascending)."""
     n = len(x)
     sin_cos = np.empty((2, n))
     _sines(theta, sin_cos)
@@ -118,7 +118,8 @@ def steer(
     flags = np.empty((2, 2, n), dtype=np.bool_)  # (inside, settled) of each turn
     for s, sigma in enumerate((1.0, -1.0)):
         _path(x, y, theta, sin_cos, radius, sigma, tx, ty, rect, paths[s], flags[s])
-    return _choose(x, y, theta, alive, step, paths, flags, out)
+    rows = np.empty(n, dtype=np.intp)
+    return rows[: _choose(x, y, theta, alive, step, paths, flags, out, rows)]
 
 
 @jit
@@ -182,10 +183,11 @@ def _path(
 @jit
 def _choose(
     x: np.ndarray, y: np.ndarray, theta: np.ndarray, alive: np.ndarray, step: float,
-    paths: np.ndarray, flags: np.ndarray, out: np.ndarray,
+    paths: np.ndarray, flags: np.ndarray, out: np.ndarray, rows: np.ndarray,
 ) -> int:  # fmt: skip
     """The last pass: the path the exact one takes (an arc inside first, then the shorter)
-    and its steering, where every comparison is settled; 0 for the cars not alive."""
+    and its steering, where every comparison is settled; 0 for the cars not alive. The
+    unsettled rows' indices go into ``rows``; returns how many."""
     unsettled = 0
     for k in range(len(x)):  # no branch but the selects (SIMD code)
         la, aa, lb, ab = paths[0, 0, k], paths[0, 1, k], paths[1, 0, k], paths[1, 1, k]
@@ -201,5 +203,6 @@ def _choose(
         value = 0.0 if straight_on else (turn if full else np.nan)
         playing = alive[k]
         out[k] = value if playing else 0.0
+        rows[unsettled] = k  # kept only when unsettled: no branch
         unsettled += playing & ~straight_on & ~full
     return unsettled

@@ -1,14 +1,19 @@
-"""The start sampler's conditions (``twocars.starts.conditions_batch``) in one compiled pass.
+"""The start sampler's draws and conditions (``twocars.starts.conditions_batch``) compiled.
 
-``sample_poses`` draws candidates in bulk and keeps those meeting the paper's conditions;
-numpy's mask costs about 0.3 us a candidate (a dozen whole-array operations, the nearest
-pursuer by ``argmin`` and ``take_along_axis``), so the vector env's restarts, drawing a pool
-of 4096 starts every 60-ish steps, spent 0.16 ms a step on it at 4096 games (measured).
-Here each candidate is tested car by car with the same float operations in the same order
-(``math.hypot``, ``math.cos`` and ``math.sin``: libm's, as numpy's are on machines without
-AVX-512), stopping at its first failed condition: the same mask (``tests/test_starts.py``).
-Where numpy's SIMD cosine and sine differ from libm's in the last bit, a candidate's fate
-can differ only when its condition 2 is within a few ulps of its edge.
+``sample_poses`` draws candidates in bulk and keeps those meeting the paper's conditions
+(about one in five of the paper game's). numpy's mask costs about 0.3 us a candidate (a
+dozen whole-array operations, the nearest pursuer by ``argmin`` and ``take_along_axis``),
+and the vector env's restarts, drawing a pool of 4096 starts every 60-ish steps at 4096
+games, spent 0.14 ms a step on it (measured). Here each candidate is drawn
+(``low + span * r``, numpy's operations) and tested car by car, the cheaper tests first,
+stopping at its first failed condition. The comparisons numpy makes of libm's ``hypot``,
+``cos`` and ``sin`` are made on squared distances and ``twocars.fused.seek``'s series
+wherever the two sides differ by more than a billionth (their rounding errors are below
+1e-15), and by libm's functions (``math``'s, which numpy's are on machines without AVX-512)
+where not: the same starts in the same order (``tests/test_fused_vector.py``), 6x faster
+(``sample_poses`` of 4096: 1.3 ms against numpy's 7.5, medians of 9, measured). Where
+numpy's SIMD cosine and sine differ from libm's in the last bit, a candidate's fate can
+differ only when its condition 2 is within a few ulps of its edge.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import math
 import numpy as np
 
 from twocars.fused.numbers import inline, jit
+from twocars.fused.seek import sin_cos_series
 
 
 @jit
@@ -44,14 +50,68 @@ def draw_starts(
     return found
 
 
+@jit
+def conditions(
+    poses: np.ndarray, n_p: int, bounds: np.ndarray, min_distance: float,
+    capture_radius: float, has_target: bool, tx: float, ty: float, target_clearance: float,
+    ok: np.ndarray,
+) -> None:  # fmt: skip
+    """``conditions_batch``'s mask of ``poses`` (k, cars, 3) into ``ok`` (k,), with
+    ``draw_starts``' test (its arguments)."""
+    lo_x, lo_y, hi_x, hi_y = bounds[0], bounds[1], bounds[2], bounds[3]
+    for k in range(poses.shape[0]):
+        ok[k] = _meets(poses[k], n_p, lo_x, lo_y, hi_x, hi_y, min_distance, capture_radius,
+                       has_target, tx, ty, target_clearance)  # fmt: skip
+
+
+@inline
+def _beyond(dx: float, dy: float, c: float, strict: bool) -> bool:
+    """hypot(dx, dy) > c (``strict``) or >= c, as libm's ``hypot`` compares: by the squares
+    where they differ by more than a billionth (far beyond their rounding: hypot is within
+    an ulp, the squares' sum within two), else by ``hypot``."""
+    q, c2 = dx * dx + dy * dy, c * c
+    if q > c2 * (1.0 + 1e-9):
+        return True
+    if q < c2 * (1.0 - 1e-9):
+        return False
+    d = math.hypot(dx, dy)
+    return d > c if strict else d >= c
+
+
+@inline
+def _farther(dx: float, dy: float, ex: float, ey: float) -> bool:
+    """hypot(dx, dy) > hypot(ex, ey), as libm's compare: by the squares where they differ
+    by more than a billionth, else by ``hypot``."""
+    p, e = dx * dx + dy * dy, ex * ex + ey * ey
+    if p > e * (1.0 + 1e-9):
+        return True
+    if p < e * (1.0 - 1e-9):
+        return False
+    return math.hypot(dx, dy) > math.hypot(ex, ey)
+
+
+@inline
+def _in_front(a: float, b: float, heading: float) -> bool:
+    """a cos(heading) + b sin(heading) >= 0 with libm's cosine and sine, as numpy computes
+    it: by ``twocars.fused.seek``'s series (within 1e-15) where the sum is clear of 0 by a
+    billionth of |a| + |b|, else by libm's."""
+    sin_h, cos_h = sin_cos_series(heading)
+    dot, scale = a * cos_h + b * sin_h, 1e-9 * (abs(a) + abs(b))
+    if dot > scale:
+        return True
+    if dot < -scale:
+        return False
+    return a * math.cos(heading) + b * math.sin(heading) >= 0.0
+
+
 @inline
 def _meets(
     pose: np.ndarray, n_p: int, lo_x: float, lo_y: float, hi_x: float, hi_y: float,
     min_distance: float, capture_radius: float, has_target: bool, tx: float, ty: float,
     target_clearance: float,
 ) -> bool:  # fmt: skip
-    """One candidate (cars, 3) meets the conditions: the cheaper tests first, the cosine and
-    sine of condition 2 last."""
+    """One candidate (cars, 3) meets the conditions: the cheaper tests first, libm's
+    functions only where a comparison is within a billionth of its edge."""
     cars = pose.shape[0]
     for i in range(cars):
         x, y = pose[i, 0], pose[i, 1]
@@ -60,20 +120,21 @@ def _meets(
     for e in range(n_p, cars):
         ex, ey = pose[e, 0], pose[e, 1]
         if has_target:
-            d_e = math.hypot(tx - ex, ty - ey)
-            if not d_e > target_clearance:
+            if not _beyond(tx - ex, ty - ey, target_clearance, True):
                 return False
             for p in range(n_p):  # condition 1
-                if not math.hypot(tx - pose[p, 0], ty - pose[p, 1]) > d_e:
+                if not _farther(tx - pose[p, 0], ty - pose[p, 1], tx - ex, ty - ey):
                     return False
-        near, d_near = 0, math.hypot(ex - pose[0, 0], ey - pose[0, 1])
-        for p in range(1, n_p):  # the first on ties, as argmin
-            d = math.hypot(ex - pose[p, 0], ey - pose[p, 1])
-            if d < d_near:
-                near, d_near = p, d
-        if not ((d_near >= min_distance) & (d_near > capture_radius)):
+        near = 0
+        if n_p > 1:  # the first on ties, as argmin
+            d_near = math.hypot(ex - pose[0, 0], ey - pose[0, 1])
+            for p in range(1, n_p):
+                d = math.hypot(ex - pose[p, 0], ey - pose[p, 1])
+                if d < d_near:
+                    near, d_near = p, d
+        dx, dy = ex - pose[near, 0], ey - pose[near, 1]
+        if not (_beyond(dx, dy, min_distance, False) and _beyond(dx, dy, capture_radius, True)):
             return False
-        nx, ny, nth = pose[near, 0], pose[near, 1], pose[near, 2]
-        if not (ex - nx) * math.cos(nth) + (ey - ny) * math.sin(nth) >= 0.0:  # condition 2
+        if not _in_front(dx, dy, pose[near, 2]):  # condition 2
             return False
     return True
