@@ -98,9 +98,9 @@ class SeekPoint:
             if len(rows):
                 out[rows] = self.batch(obs[rows])
             return out
-        xyt = np.empty((3, len(obs)))
-        fused_seek.gather(obs, _X, _Y, _HEADING, xyt)
-        return self._settled(xyt[0], xyt[1], xyt[2], alive)
+        xyt, playing = np.empty((3, len(obs))), np.empty(len(obs), dtype=np.bool_)
+        fused_seek.gather(obs, alive, _X, _Y, _HEADING, xyt, playing)
+        return self._settled(xyt[0], xyt[1], xyt[2], playing)
 
     def _settled(
         self, x: np.ndarray, y: np.ndarray, th: np.ndarray, alive: np.ndarray

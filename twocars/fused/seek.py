@@ -95,13 +95,18 @@ def _turn(v: float) -> tuple[float, bool]:
 
 
 @jit
-def gather(obs: np.ndarray, ix: int, iy: int, ih: int, xyt: np.ndarray) -> None:
+def gather(
+    obs: np.ndarray, alive: np.ndarray, ix: int, iy: int, ih: int, xyt: np.ndarray,
+    playing: np.ndarray,
+) -> None:  # fmt: skip
     """Each row's x, y and heading (entries ``ix``, ``iy``, ``ih`` of ``obs``, (n, SIZE): a
     column of the game's (n, cars, SIZE) observations, strided) as float64 into ``xyt``
-    (3, n): one pass where numpy's rows copied out and three ``astype`` took 0.13 ms at 4096
-    games (measured)."""
+    (3, n), and ``alive`` (a strided column too) into ``playing``: one pass where numpy's
+    rows copied out and three ``astype`` took 0.13 ms at 4096 games, and contiguous arrays
+    for the passes after it, which a strided one keeps from SIMD code (measured)."""
     for k in range(obs.shape[0]):
         xyt[0, k], xyt[1, k], xyt[2, k] = obs[k, ix], obs[k, iy], obs[k, ih]
+        playing[k] = alive[k]
 
 
 def steer(
@@ -128,10 +133,11 @@ def _path(
     sigma: float, tx: float, ty: float, rect: np.ndarray, path: np.ndarray, flag: np.ndarray,
 ) -> None:  # fmt: skip
     """The second pass, for the turn ``sigma``, with no branch (SIMD code): the turning
-    circle's centre, the tangent's final heading, the path's length and arc
-    (``twocars.fused.dubins``' ``_centres`` and ``_paths``' numbers, the arccosine of
-    radius / dc as atan2(straight, radius)), whether it stays inside the arena, and whether
-    each comparison that decided those is settled (``MARGIN``)."""
+    circle's centre, the path's length and arc (``twocars.fused.dubins``' ``_centres`` and
+    ``_paths``' numbers, the arc as the angle from the car's heading to the tangent's, one
+    arctangent where the exact path takes an arccosine and an arctangent), whether it stays
+    inside the arena, and whether each comparison that decided those is settled
+    (``MARGIN``)."""
     x0, y0, x1, y1 = rect[0], rect[1], rect[2], rect[3]
     r2 = radius * radius
     for k in range(len(theta)):  # & rather than and: no branch
@@ -143,12 +149,16 @@ def _path(
         dc = math.sqrt(dc2)
         rest = dc2 - r2
         straight = math.sqrt(rest if rest > 0.0 else 0.0)
-        gamma = _atan2(straight, radius)  # arccos(radius / dc); 0 inside the circle
-        final = _atan2(dy, dx) - sigma * (gamma - _HALF_PI)  # the tangent's heading
+        # the tangent's heading, atan2(dy, dx) - sigma (arccos(radius / dc) - pi / 2), as a
+        # direction (ux, uy) (times dc^2); the arc, that heading less the car's, by one atan2
+        ux = dx * straight - sigma * radius * dy
+        uy = dy * straight + sigma * radius * dx
+        cross = sin_cos[1, k] * uy - sin_cos[0, k] * ux
+        dot = sin_cos[1, k] * ux + sin_cos[0, k] * uy
         feasible = dc >= radius
         # settled, and clear of a target on the circle, where the arccosine's slope grows
         ok = _clear(dc, radius) & ((dc - radius > 1e-6 * radius) | (dc < radius))
-        alpha, clear = _turn(sigma * (final - th))
+        alpha, clear = _turn(sigma * _atan2(cross, dot))
         ok &= clear & _clear(alpha, TAU - 1e-9)
         alpha = 0.0 if alpha > TAU - 1e-9 else alpha
         scale = radius / dc2
@@ -203,6 +213,10 @@ def _choose(
         value = 0.0 if straight_on else (turn if full else np.nan)
         playing = alive[k]
         out[k] = value if playing else 0.0
-        rows[unsettled] = k  # kept only when unsettled: no branch
         unsettled += playing & ~straight_on & ~full
-    return unsettled
+    found = 0
+    for k in range(len(x) if unsettled else 0):  # a loop of its own: the one above is SIMD
+        if out[k] != out[k]:
+            rows[found] = k
+            found += 1
+    return found
