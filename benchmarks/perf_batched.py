@@ -77,6 +77,65 @@ def batched_steps_per_second(
     return rate, (time.perf_counter() - start) / steps
 
 
+def interleaved_shares(n: int, steps: int, seed: int = 0, block: int = 10) -> dict[str, float]:
+    """The vector env's and pymunk's part alone against the batched arenas, all three live
+    in one process and timed in alternating blocks of ``block`` steps (as
+    ``batched_steps_per_second`` and ``vector_env_steps_per_second`` step them; pymunk's
+    part on a second ``BatchGame`` whose cars are at rest), ``steps`` steps each: the
+    machine's drift, which spreads the ratio of runs timed one after the other by 30% on a
+    shared 2-core VM (measured), falls on all three alike. Returns ``vector_env_share`` (the
+    vector env's env-steps/s over the batched arenas') and ``ceiling_share`` (the batched
+    arenas' over pymunk's alone)."""
+    import gymnasium
+
+    from twocars.batch import BatchGame
+    from twocars.starts import sample_poses
+
+    cfg = twocars.make_config()
+    rng = np.random.default_rng(seed)
+    pool = sample_poses(cfg, rng, 256)
+    games = [BatchGame(cfg, n), BatchGame(cfg, n)]
+    for g in games:
+        g.reset_poses(pool[np.arange(n) % 256], np.arange(n))
+    game, physics = games
+    actions = rng.uniform(-1.0, 1.0, (8, n, game.n_cars))
+    physics.step(actions[0])
+    physics.stop_cars()
+    env = gymnasium.make_vec(
+        "twocars/Pursuer-v0", num_envs=n, vectorization_mode="vector_entry_point"
+    )
+    env.reset(seed=seed)
+    learner = rng.uniform(-1.0, 1.0, (8, n, 1)).astype(np.float32)
+    count = [0]
+
+    def batched(m: int) -> None:
+        for _ in range(m):
+            k = count[0] = count[0] + 1
+            game.step(actions[k % 8])
+            done = np.flatnonzero(game.over())
+            game.reset_poses(pool[(k + np.arange(len(done))) % 256], done)
+
+    def vector(m: int) -> None:
+        for k in range(m):
+            env.step(learner[k % 8])
+
+    def alone(m: int) -> None:
+        for _ in range(m):
+            physics.step_physics()
+
+    parts = (batched, vector, alone)
+    spent = [0.0, 0.0, 0.0]
+    for part in parts:  # untimed: the first steps fault in fresh memory
+        part(WARMUP)
+    for _ in range(max(1, steps // block)):
+        for j, part in enumerate(parts):
+            start = time.perf_counter()
+            part(block)
+            spent[j] += time.perf_counter() - start
+    env.close()
+    return {"vector_env_share": spent[0] / spent[1], "ceiling_share": spent[2] / spent[0]}
+
+
 def vmas_steps_per_second(n: int, steps: int) -> float | None:
     """VMAS ``simple_tag`` (1 adversary, 1 good agent) on the CPU, if vmas is installed."""
     try:
@@ -165,14 +224,19 @@ def plot_scaling(result: dict[str, Any], path: str) -> None:
 
 def batched_figures(n: int, steps: int, repeats: int, workers: int) -> dict[str, Any]:
     """The batched figures at ``n`` arenas, ``repeats`` rounds interleaved (each round: the
-    batched arenas with pymunk's part alone after them, the ``workers`` processes, the
-    vector env, VMAS): each figure the median of its runs, each ratio the median of the
-    rounds' ratios (the same round's numbers, so the machine's drift cancels). Printed."""
+    shares timed in alternating blocks (``interleaved_shares``), the batched arenas with
+    pymunk's part alone after them, the ``workers`` processes, the vector env, VMAS): each
+    figure the median of its runs, each ratio the median of the rounds' ratios (the same
+    round's numbers, so the machine's drift between rounds cancels; within a round, only
+    the alternating blocks' shares are free of it). Printed."""
     batch_steps = max(200, steps // n)
     rounds: dict[str, list[float]] = {
-        k: [] for k in ("batched", "pymunk", "multi", "vector", "vmas")
+        k: [] for k in ("batched", "pymunk", "multi", "vector", "vmas", "vshare", "cshare")
     }
     for r in range(repeats):
+        shares = interleaved_shares(n, 2 * batch_steps, seed=r)
+        rounds["vshare"].append(shares["vector_env_share"])
+        rounds["cshare"].append(shares["ceiling_share"])
         rate, physics = batched_steps_per_second(n, batch_steps, seed=r)
         rounds["batched"].append(rate)
         rounds["pymunk"].append(physics)
@@ -200,6 +264,12 @@ def batched_figures(n: int, steps: int, repeats: int, workers: int) -> dict[str,
         "vector_env_steps_per_s": med["vector"],
         "vector_env_runs": rounds["vector"],
         "vector_env_share": ratio("vector"),
+        "interleaved": {  # the same shares, timed in alternating blocks (interleaved_shares)
+            "vector_env_share": statistics.median(rounds["vshare"]),
+            "vector_env_share_runs": rounds["vshare"],
+            "ceiling_share": statistics.median(rounds["cshare"]),
+            "ceiling_share_runs": rounds["cshare"],
+        },
     }
     print(
         f"{'batched':>18}: {med['batched']:>10,.0f} env-steps/s at {n} arenas (median of {repeats})"
@@ -220,8 +290,14 @@ def batched_figures(n: int, steps: int, repeats: int, workers: int) -> dict[str,
             f"{'multicore':>18}: {med['multi']:>10,.0f} env-steps/s on {workers} processes "
             f"({out['multicore_speedup']:.2f}x one core)"
         )
+    inter = out["interleaved"]
     print(
-        f"{'vector env':>18}: {med['vector']:>10,.0f} env-steps/s ({out['vector_env_share']:.0%} of the batched)"
+        f"{'vector env':>18}: {med['vector']:>10,.0f} env-steps/s ({out['vector_env_share']:.0%} "
+        f"of the batched; {inter['vector_env_share']:.0%} timed in alternating blocks)"
+    )
+    print(
+        f"{'interleaved':>18}: the batched arenas at {inter['ceiling_share']:.0%} of pymunk's "
+        "part alone, timed in alternating blocks"
     )
     if "vmas" in med:
         out.update(
