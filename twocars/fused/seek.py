@@ -87,11 +87,10 @@ def _clear(a: float, b: float) -> bool:
 
 
 @inline
-def _turn(v: float) -> tuple[float, bool]:
-    """``twocars.dubins._mod_tau``(v), and whether v is clear of a multiple of TAU (so the
-    exact value takes the same turn)."""
-    m = v - TAU * np.floor(v * _INV_TAU)
-    return m, _clear(m, 0.0) & _clear(m, TAU)
+def _mod(v: float) -> float:
+    """``twocars.dubins._mod_tau``(v): in [0, TAU] (its distances to 0 and TAU are
+    compared with the margin: the exact value takes the same turn where both clear it)."""
+    return v - TAU * np.floor(v * _INV_TAU)
 
 
 @jit
@@ -156,30 +155,33 @@ def _path(
         cross = sin_cos[1, k] * uy - sin_cos[0, k] * ux
         dot = sin_cos[1, k] * ux + sin_cos[0, k] * uy
         feasible = dc >= radius
-        # settled, and clear of a target on the circle, where the arccosine's slope grows
-        ok = _clear(dc, radius) & ((dc - radius > 1e-6 * radius) | (dc < radius))
-        alpha, clear = _turn(sigma * _atan2(cross, dot))
-        ok &= clear & _clear(alpha, TAU - 1e-9)
-        alpha = 0.0 if alpha > TAU - 1e-9 else alpha
+        # settled: every compared pair's gap (the least of them) beyond MARGIN, and clear of
+        # a target on the circle, where the arccosine's slope grows; NaN (a target on the
+        # circle's centre) unsettled
+        arc = _mod(sigma * _atan2(cross, dot))
+        alpha = 0.0 if arc > TAU - 1e-9 else arc
         scale = radius / dc2
         ex = cx + scale * (radius * dx + sigma * straight * dy)
         ey = cy + scale * (radius * dy - sigma * straight * dx)
         right, top, left, bottom = cx + radius, cy + radius, cx - radius, cy - radius
-        ok &= _clear(ex, x0) & _clear(ex, x1) & _clear(ey, y0) & _clear(ey, y1)
-        ok &= _clear(cx, x0) & _clear(cx, x1) & _clear(cy, y0) & _clear(cy, y1)
-        ok &= _clear(right, x0) & _clear(right, x1) & _clear(left, x0) & _clear(left, x1)
-        ok &= _clear(top, y0) & _clear(top, y1) & _clear(bottom, y0) & _clear(bottom, y1)
         inside = feasible & (x0 <= ex) & (ex <= x1) & (y0 <= ey) & (ey <= y1)
         x_in, y_in = (x0 <= cx) & (cx <= x1), (y0 <= cy) & (cy <= y1)
         lo = th - sigma * _HALF_PI  # the start's angle; the end's turning right
         lo = lo - alpha if sigma < 0 else lo
         # each extreme point of the circle in the arena, or not swept by the arc
-        e0, c0 = _turn(0.0 - lo)
-        e1, c1 = _turn(_HALF_PI - lo)
-        e2, c2 = _turn(math.pi - lo)
-        e3, c3 = _turn(_THREE_HALF_PI - lo)
-        ok &= c0 & c1 & c2 & c3
-        ok &= _clear(e0, alpha) & _clear(e1, alpha) & _clear(e2, alpha) & _clear(e3, alpha)
+        e0 = _mod(0.0 - lo)
+        e1 = _mod(_HALF_PI - lo)
+        e2 = _mod(math.pi - lo)
+        e3 = _mod(_THREE_HALF_PI - lo)
+        gap = min(abs(dc - radius), arc, TAU - arc, abs(arc - (TAU - 1e-9)))
+        gap = min(gap, abs(ex - x0), abs(ex - x1), abs(ey - y0), abs(ey - y1))
+        gap = min(gap, abs(cx - x0), abs(cx - x1), abs(cy - y0), abs(cy - y1))
+        gap = min(gap, abs(right - x0), abs(right - x1), abs(left - x0), abs(left - x1))
+        gap = min(gap, abs(top - y0), abs(top - y1), abs(bottom - y0), abs(bottom - y1))
+        gap = min(gap, e0, TAU - e0, e1, TAU - e1, e2, TAU - e2, e3, TAU - e3)
+        gap = min(gap, abs(e0 - alpha), abs(e1 - alpha), abs(e2 - alpha), abs(e3 - alpha))
+        ok = (gap > MARGIN) & ((dc - radius > 1e-6 * radius) | (dc < radius))
+        ok &= (ex == ex) & (arc == arc)
         inside &= (e0 > alpha) | ((x0 <= right) & (right <= x1) & y_in)
         inside &= (e1 > alpha) | (x_in & (y0 <= top) & (top <= y1))
         inside &= (e2 > alpha) | ((x0 <= left) & (left <= x1) & y_in)
