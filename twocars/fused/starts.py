@@ -70,6 +70,8 @@ def _beyond(dx: float, dy: float, c: float, strict: bool) -> bool:
     where they differ by more than a billionth (far beyond their rounding: hypot is within
     an ulp, the squares' sum within two), else by ``hypot``."""
     q, c2 = dx * dx + dy * dy, c * c
+    if c < 0.0:  # (the config's distances are >= 0)
+        return True
     if q > c2 * (1.0 + 1e-9):
         return True
     if q < c2 * (1.0 - 1e-9):
