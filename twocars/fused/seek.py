@@ -13,7 +13,7 @@ polynomials' errors (``MARGIN``); where every comparison clears its margin, the 
 makes the same choices, so its steering is the same +-1 or 0, bit for bit. The other poses
 (the in-between steering, a comparison within its margin, a target on a turning circle, a
 number not finite) take the exact path: 1.0% of the vector env's evader poses (measured).
-``tests/test_fused.py`` checks the steering on random poses, along games, with targets a hair
+``tests/test_fused_evader.py`` checks the steering on random poses, along games, with targets a hair
 off a turning circle and arcs grazing a wall (and fails with the margin removed).
 """
 

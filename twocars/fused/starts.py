@@ -10,7 +10,7 @@ stopping at its first failed condition. The comparisons numpy makes of libm's ``
 ``cos`` and ``sin`` are made on squared distances and ``twocars.fused.seek``'s series
 wherever the two sides differ by more than a billionth (their rounding errors are below
 1e-15), and by libm's functions (``math``'s, which numpy's are on machines without AVX-512)
-where not: the same starts in the same order (``tests/test_fused_vector.py``), 6x faster
+where not: the same starts in the same order (``tests/test_fused_starts.py``), 6x faster
 (``sample_poses`` of 4096: 1.3 ms against numpy's 7.5, medians of 9, measured). Where
 numpy's SIMD cosine and sine differ from libm's in the last bit, a candidate's fate can
 differ only when its condition 2 is within a few ulps of its edge.

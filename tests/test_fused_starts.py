@@ -1,5 +1,5 @@
-"""The vector env's compiled pieces against numpy's: the start sampler's draws
-(``twocars.fused.starts``) and the scripted evader read in place (``SeekPoint.batch_alive``)."""
+"""The start sampler compiled (``twocars.fused.starts``) against numpy's: the same starts
+in the same order, and the same conditions on their edges."""
 
 from __future__ import annotations
 
@@ -8,8 +8,6 @@ import pytest
 
 import twocars
 from twocars import fused
-from twocars.observation import SIZE
-from twocars.policies import seek_target, steer_many
 from twocars.starts import sample_poses
 
 pytestmark = pytest.mark.skipif(not fused.AVAILABLE, reason="needs numba")
@@ -30,34 +28,6 @@ def test_compiled_start_draws_are_numpys(kwargs, monkeypatch):
     monkeypatch.setattr(fused, "ENABLED", False)
     rng = np.random.default_rng(11)
     assert np.array_equal(compiled, sample_poses(cfg, rng, 3000)) and after == rng.random()
-
-
-def test_the_evader_read_in_place_is_its_batch_of_the_rows_alive(monkeypatch):
-    """``batch_alive`` on a strided column of the game's observations, with cars out of
-    their games: ``batch`` of the rows alive, 0 for the others, compiled and with numpy."""
-    cfg = twocars.make_config()
-    law = seek_target(cfg)
-    rng = np.random.default_rng(3)
-    x0, y0, x1, y1 = cfg.arena
-    n = 3000
-    obs = rng.uniform(-1.0, 1.0, (n, 2, SIZE)).astype(np.float32)
-    from twocars.observation import index
-
-    columns = [int(k) for k in index("x", "y", "heading")]
-    obs[:, 1, columns[0]] = rng.uniform(x0, x1, n)
-    obs[:, 1, columns[1]] = rng.uniform(y0, y1, n)
-    obs[:, 1, columns[2]] = rng.uniform(-np.pi, np.pi, n)
-    obs[:5, 1, columns[0]] = np.nan  # a car out of its game keeps whatever it last saw
-    alive = rng.random((n, 2)) < 0.9
-    alive[:5, 1] = False
-    rows = np.flatnonzero(alive[:, 1])
-    expected = np.zeros(n)
-    expected[rows] = law.batch(obs[rows, 1])
-    assert 0.0 < np.mean(expected != 0.0) < 1.0
-    for enabled in (True, False):
-        monkeypatch.setattr(fused, "ENABLED", enabled)
-        assert np.array_equal(law.batch_alive(obs[:, 1], alive[:, 1]), expected)
-        assert np.array_equal(steer_many([law], obs[:, 1:], alive[:, 1:])[:, 0], expected)
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"n_pursuers": 2}, {"target": None}])
