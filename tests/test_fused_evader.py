@@ -227,12 +227,11 @@ def test_the_vector_envs_games_are_the_same_with_the_evader_settled_or_exact(mon
 
     settled = play()
 
-    def unsettled(x, y, theta, alive, step, paths, flags, out, rows):
+    def unsettled(x, y, theta, alive, radius, tx, ty, rect, step, out):
         out[:] = np.where(alive, np.nan, 0.0)
-        rows[: alive.sum()] = np.flatnonzero(alive)
-        return int(alive.sum())
+        return np.flatnonzero(alive)
 
-    monkeypatch.setattr(seek, "_choose", unsettled)
+    monkeypatch.setattr(seek, "steer", unsettled)
     exact = play()
     assert all(np.array_equal(a, b) for a, b in zip(settled, exact, strict=True))
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -107,13 +108,17 @@ class SeekPoint:
     ) -> np.ndarray:
         """With numba: settled without libm where it can be (``twocars.fused.seek``), the
         rest by the exact paths in one call; 0 where not ``alive``."""
-        radius, step = self.speed / self.turn_rate, self.turn_rate * self.dt
+        radius, step, rect = self.speed / self.turn_rate, self.turn_rate * self.dt, self._rect
         out = np.empty(len(x))
-        rect = np.array(self.arena, dtype=np.float64)
         rows = fused_seek.steer(x, y, th, alive, radius, *self.point, rect, step, out)
         if len(rows):
             fused_dubins.exact_steering(x, y, th, rows, radius, *self.point, rect, step, out)
         return out
+
+    @cached_property
+    def _rect(self) -> np.ndarray:
+        """The arena as the kernels take it (made once)."""
+        return np.array(self.arena, dtype=np.float64)
 
     def _exact(
         self, x: np.ndarray, y: np.ndarray, th: np.ndarray, radius: float, step: float
@@ -124,8 +129,7 @@ class SeekPoint:
             x, y, th = (np.ascontiguousarray(v, dtype=np.float64) for v in (x, y, th))
             out = np.empty(len(x))
             rows = np.arange(len(x))
-            rect = np.array(self.arena, dtype=np.float64)
-            fused_dubins.exact_steering(x, y, th, rows, radius, *self.point, rect, step, out)
+            fused_dubins.exact_steering(x, y, th, rows, radius, *self.point, self._rect, step, out)
             return out
         _, sigma, alpha, _ = best_cs_inside_batch(x, y, th, radius, *self.point, self.arena)
         return np.where(alpha < 1e-6, 0.0, sigma * np.minimum(alpha / step, 1.0))

@@ -108,20 +108,22 @@ def gather(
         playing[k] = alive[k]
 
 
+@jit
 def steer(
     x: np.ndarray, y: np.ndarray, theta: np.ndarray, alive: np.ndarray, radius: float,
     tx: float, ty: float, rect: np.ndarray, step: float, out: np.ndarray,
 ) -> np.ndarray:  # fmt: skip
     """``SeekPoint.batch``'s steering of each pose (1-d float64 arrays) into ``out`` where
     it is settled (+-1 or 0), 0 where not ``alive`` (a car out of its game), NaN where the
-    exact path must decide; returns the indices of those (ascending)."""
+    exact path must decide; returns the indices of those (ascending). The passes, each a
+    loop of its own (SIMD code), in one call."""
     n = len(x)
     sin_cos = np.empty((2, n))
     _sines(theta, sin_cos)
     paths = np.empty((2, 2, n))  # (length, alpha) of each turn
     flags = np.empty((2, 2, n), dtype=np.bool_)  # (inside, settled) of each turn
-    for s, sigma in enumerate((1.0, -1.0)):
-        _path(x, y, theta, sin_cos, radius, sigma, tx, ty, rect, paths[s], flags[s])
+    _path(x, y, theta, sin_cos, radius, 1.0, tx, ty, rect, paths[0], flags[0])
+    _path(x, y, theta, sin_cos, radius, -1.0, tx, ty, rect, paths[1], flags[1])
     rows = np.empty(n, dtype=np.intp)
     return rows[: _choose(x, y, theta, alive, step, paths, flags, out, rows)]
 
