@@ -77,27 +77,33 @@ def batched_steps_per_second(
     return rate, (time.perf_counter() - start) / steps
 
 
-def interleaved_shares(n: int, steps: int, seed: int = 0, block: int = 10) -> dict[str, float]:
-    """The vector env's and pymunk's part alone against the batched arenas, all three live
-    in one process and timed in alternating blocks of ``block`` steps (as
-    ``batched_steps_per_second`` and ``vector_env_steps_per_second`` step them; pymunk's
-    part on a second ``BatchGame`` whose cars are at rest), ``steps`` steps each: the
-    machine's drift, which spreads the ratio of runs timed one after the other by 30% on a
-    shared 2-core VM (measured), falls on all three alike. Returns ``vector_env_share`` (the
-    vector env's env-steps/s over the batched arenas') and ``ceiling_share`` (the batched
-    arenas' over pymunk's alone)."""
+def interleaved_shares(
+    n: int, steps: int, seed: int = 0, block: int = 10, workers: int = 1
+) -> dict[str, float]:
+    """The vector env, pymunk's part alone and (``workers`` > 1) the arenas on that many
+    processes against the batched arenas on one core, all live in one process and timed in
+    alternating blocks of ``block`` steps (as ``batched_steps_per_second`` and
+    ``vector_env_steps_per_second`` step them; pymunk's part on a second ``BatchGame``
+    whose cars are at rest), ``steps`` steps each: the machine's drift, which spreads the
+    ratio of runs timed one after the other by 30% on a shared 2-core VM (measured), falls
+    on all of them alike. Returns ``vector_env_share`` (the vector env's env-steps/s over
+    the batched arenas'), ``ceiling_share`` (the batched arenas' over pymunk's alone) and
+    ``multicore_speedup`` (the processes' over one core's; with ``workers`` > 1)."""
     import gymnasium
 
     from twocars.batch import BatchGame
     from twocars.starts import sample_poses
+    from twocars.workers import ShardedBatchGame
 
     cfg = twocars.make_config()
     rng = np.random.default_rng(seed)
     pool = sample_poses(cfg, rng, 256)
-    games = [BatchGame(cfg, n), BatchGame(cfg, n)]
+    games: list[Any] = [BatchGame(cfg, n), BatchGame(cfg, n)]
+    if workers > 1:
+        games.append(ShardedBatchGame(cfg, n, workers=workers))
     for g in games:
         g.reset_poses(pool[np.arange(n) % 256], np.arange(n))
-    game, physics = games
+    game, physics = games[:2]
     actions = rng.uniform(-1.0, 1.0, (8, n, game.n_cars))
     physics.step(actions[0])
     physics.stop_cars()
@@ -108,12 +114,18 @@ def interleaved_shares(n: int, steps: int, seed: int = 0, block: int = 10) -> di
     learner = rng.uniform(-1.0, 1.0, (8, n, 1)).astype(np.float32)
     count = [0]
 
-    def batched(m: int) -> None:
+    def play(arenas: Any, m: int) -> None:
         for _ in range(m):
             k = count[0] = count[0] + 1
-            game.step(actions[k % 8])
-            done = np.flatnonzero(game.over())
-            game.reset_poses(pool[(k + np.arange(len(done))) % 256], done)
+            arenas.step(actions[k % 8])
+            done = np.flatnonzero(arenas.over())
+            arenas.reset_poses(pool[(k + np.arange(len(done))) % 256], done)
+
+    def batched(m: int) -> None:
+        play(game, m)
+
+    def sharded(m: int) -> None:
+        play(games[2], m)
 
     def vector(m: int) -> None:
         for k in range(m):
@@ -123,8 +135,8 @@ def interleaved_shares(n: int, steps: int, seed: int = 0, block: int = 10) -> di
         for _ in range(m):
             physics.step_physics()
 
-    parts = (batched, vector, alone)
-    spent = [0.0, 0.0, 0.0]
+    parts = (batched, vector, alone, sharded)[: 4 if workers > 1 else 3]
+    spent = [0.0] * len(parts)
     for part in parts:  # untimed: the first steps fault in fresh memory
         part(WARMUP)
     for _ in range(max(1, steps // block)):
@@ -133,7 +145,12 @@ def interleaved_shares(n: int, steps: int, seed: int = 0, block: int = 10) -> di
             part(block)
             spent[j] += time.perf_counter() - start
     env.close()
-    return {"vector_env_share": spent[0] / spent[1], "ceiling_share": spent[2] / spent[0]}
+    if workers > 1:
+        games[2].close()
+    out = {"vector_env_share": spent[0] / spent[1], "ceiling_share": spent[2] / spent[0]}
+    if workers > 1:
+        out["multicore_speedup"] = spent[0] / spent[3]
+    return out
 
 
 def vmas_steps_per_second(n: int, steps: int) -> float | None:
@@ -231,12 +248,15 @@ def batched_figures(n: int, steps: int, repeats: int, workers: int) -> dict[str,
     the alternating blocks' shares are free of it). Printed."""
     batch_steps = max(200, steps // n)
     rounds: dict[str, list[float]] = {
-        k: [] for k in ("batched", "pymunk", "multi", "vector", "vmas", "vshare", "cshare")
+        k: []
+        for k in ("batched", "pymunk", "multi", "vector", "vmas", "vshare", "cshare", "mshare")
     }
     for r in range(repeats):
-        shares = interleaved_shares(n, 2 * batch_steps, seed=r)
+        shares = interleaved_shares(n, 2 * batch_steps, seed=r, workers=workers)
         rounds["vshare"].append(shares["vector_env_share"])
         rounds["cshare"].append(shares["ceiling_share"])
+        if workers > 1:
+            rounds["mshare"].append(shares["multicore_speedup"])
         rate, physics = batched_steps_per_second(n, batch_steps, seed=r)
         rounds["batched"].append(rate)
         rounds["pymunk"].append(physics)
@@ -280,6 +300,10 @@ def batched_figures(n: int, steps: int, repeats: int, workers: int) -> dict[str,
         f"{out['ceiling_share']:.0%} of it)"
     )
     if workers > 1:
+        out["interleaved"].update(
+            multicore_speedup=statistics.median(rounds["mshare"]),
+            multicore_speedup_runs=rounds["mshare"],
+        )
         out.update(
             workers=workers,
             multicore_steps_per_s=med["multi"],
@@ -288,7 +312,8 @@ def batched_figures(n: int, steps: int, repeats: int, workers: int) -> dict[str,
         )
         print(
             f"{'multicore':>18}: {med['multi']:>10,.0f} env-steps/s on {workers} processes "
-            f"({out['multicore_speedup']:.2f}x one core)"
+            f"({out['multicore_speedup']:.2f}x one core; "
+            f"{out['interleaved']['multicore_speedup']:.2f}x timed in alternating blocks)"
         )
     inter = out["interleaved"]
     print(

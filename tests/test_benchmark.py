@@ -286,6 +286,7 @@ def test_perf_benchmark_measures_both_envs(tmp_path):
     inter = result["batched"]["interleaved"]  # the shares timed in alternating blocks
     assert len(inter["vector_env_share_runs"]) == 2 and len(inter["ceiling_share_runs"]) == 2
     assert inter["vector_env_share"] > 0 and inter["ceiling_share"] > 0
+    assert inter["multicore_speedup"] > 0 and len(inter["multicore_speedup_runs"]) == 2
     if importlib.util.find_spec("vmas") is not None and importlib.util.find_spec("torch"):
         assert result["batched"]["vmas_steps_per_s"] > 0 and result["batched"]["ratio_vs_vmas"] > 0
         assert len(result["batched"]["vmas_runs"]) == 2  # interleaved with the other figures

@@ -26,175 +26,33 @@ A worker that fails raises its error here, naming the shard; workers end with th
 from __future__ import annotations
 
 import contextlib
-import math
 import multiprocessing as mp
-import time
-import traceback
 from multiprocessing.connection import Connection
 from multiprocessing.shared_memory import SharedMemory
 from typing import Any
 
 import numpy as np
 
-from twocars.batch import BatchGame
 from twocars.config import GameConfig, is_integer
-from twocars.observation import SIZE
+from twocars.shards import (
+    ARG,
+    CODE,
+    COMMANDS,
+    HEAD,
+    OUTPUTS,
+    SEQ,
+    STATE,
+    Shard,
+    SharedArrays,
+    serve,
+)
 from twocars.starts import Start, reset_request, validate_poses
 
-# the shared arrays: name -> (shape after (n,), dtype)
-_FIELDS: dict[str, tuple[tuple[str | int, ...], Any]] = {
-    "steering": (("cars",), np.float64),
-    "obs": (("cars", SIZE), np.float32),
-    "rewards": (("cars",), np.float64),
-    "terminated": (("cars",), np.bool_),
-    "truncated": (("cars",), np.bool_),
-    "outcome": (("cars",), np.int64),
-    "pose": (("cars", 3), np.float64),  # restarts waiting for the next step
-    "restart": ((), np.bool_),
-    "over": ((), np.bool_),
-    "x": (("cars",), np.float64),
-    "y": (("cars",), np.float64),
-    "heading": (("cars",), np.float64),
-    "alive": (("cars",), np.bool_),
-    "steps": ((), np.int64),
-}
-_STATE = ("x", "y", "heading", "alive", "steps")  # copied out after each step
-_COMMANDS = ("step", "observe", "state", "close")
-# the control block (int64): the command's number, its code and argument; then per worker
-# the number of the last command it finished (negative: it failed) and whether it sleeps
-_SEQ, _CODE, _ARG, _HEAD = 0, 1, 2, 3
 SPIN = 0.002
 """Seconds a worker watches the control block after a command before it sleeps."""
 _START_METHOD = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
 """Fork where there is one (no re-import of the caller's main module); elsewhere, spawn:
 then the script that makes the game needs the ``if __name__ == "__main__":`` guard."""
-
-
-class _Shared:
-    """The arrays of ``_FIELDS`` for ``n`` arenas in one shared-memory block."""
-
-    def __init__(self, n: int, cars: int, name: str | None = None) -> None:
-        layout: dict[str, tuple[int, tuple[int, ...], Any]] = {}
-        size = 0
-        for field, (tail, dtype) in _FIELDS.items():
-            shape = (n, *(cars if d == "cars" else int(d) for d in tail))
-            nbytes = math.prod(shape) * np.dtype(dtype).itemsize
-            layout[field] = (size, shape, dtype)
-            size += -(-nbytes // 64) * 64  # each array on a cache line of its own
-        self.memory = SharedMemory(name=name, create=name is None, size=max(size, 64))
-        self.arrays = {
-            field: np.ndarray(shape, dtype, buffer=self.memory.buf, offset=offset)
-            for field, (offset, shape, dtype) in layout.items()
-        }
-
-    def rows(self, lo: int, hi: int) -> dict[str, np.ndarray]:
-        return {field: array[lo:hi] for field, array in self.arrays.items()}
-
-
-class _Shard:
-    """One shard's ``BatchGame`` and its rows of the shared arrays."""
-
-    def __init__(self, config: GameConfig, lo: int, hi: int, n: int, arrays: dict) -> None:
-        self.game = BatchGame(config, hi - lo, place=(lo, n))
-        self.a = arrays
-
-    def restart(self) -> None:
-        a = self.a
-        rows = np.flatnonzero(a["restart"])
-        if len(rows):
-            a["restart"][rows] = False
-            self.game.reset_poses(a["pose"][rows], rows)
-        self._publish()
-
-    def step(self, max_cycles: int | None, obs: np.ndarray | None = None) -> None:
-        """The shard's step, its outputs into its rows of the shared arrays (the
-        observations into ``obs`` if given: this process's shard writes them straight into
-        the array ``ShardedBatchGame.step`` returns)."""
-        self.restart()
-        a = self.a
-        obs, rewards, terminated, truncated, outcome = self.game.step(
-            a["steering"], max_cycles, obs_out=a["obs"] if obs is None else obs
-        )
-        a["rewards"][:], a["outcome"][:] = rewards, outcome
-        a["terminated"][:], a["truncated"][:] = terminated, truncated
-        self._publish()
-
-    def observe(self) -> None:
-        self.restart()
-        self.a["obs"][:] = self.game.observe()
-
-    def _publish(self) -> None:
-        self.a["over"][:] = self.game.over()
-
-    def state(self) -> None:
-        self.restart()
-        a, game = self.a, self.game
-        for field in _STATE:
-            a[field][:] = getattr(game, field)
-
-
-def _serve(
-    config: GameConfig,
-    lo: int,
-    hi: int,
-    n: int,
-    cars: int,
-    names: tuple[str, str],
-    k: int,
-    spin: float,
-    pipe: Connection,
-) -> None:  # pragma: no cover - runs in the worker processes (tested through the game)
-    shared, control = _Shared(n, cars, names[0]), SharedMemory(name=names[1])
-    ctl = np.ndarray((_HEAD + 2 * k + 2,), np.int64, buffer=control.buf)
-    done, asleep = _HEAD + 2 * k, _HEAD + 2 * k + 1
-    try:
-        shard = _Shard(config, lo, hi, n, shared.rows(lo, hi))
-        pipe.send(("ok", None))
-        last = 0
-        while True:
-            seq = _next_command(ctl, last, asleep, spin, pipe)
-            if seq is None:  # the game's process is gone
-                return
-            last = seq
-            command, arg = _COMMANDS[int(ctl[_CODE])], int(ctl[_ARG])
-            if command == "close":
-                return
-            try:
-                if command == "step":
-                    shard.step(None if arg < 0 else arg)
-                else:
-                    getattr(shard, command)()
-                ctl[done] = seq
-            except Exception:  # sent back, raised in the game's process
-                pipe.send(("error", traceback.format_exc()))
-                ctl[done] = -seq
-    except Exception:  # the shard could not be made: sent back
-        pipe.send(("error", traceback.format_exc()))
-    finally:
-        del ctl
-        shared.memory.close()
-        control.close()
-
-
-def _next_command(
-    ctl: np.ndarray, last: int, asleep: int, spin: float, pipe: Connection
-) -> int | None:  # pragma: no cover - runs in the worker processes
-    """Wait for a command after number ``last``: watch the control block for ``spin``
-    seconds, then sleep on the pipe (the game's process wakes a sleeping worker). None if
-    the game's process is gone."""
-    start = time.perf_counter()
-    while ctl[_SEQ] == last:
-        if time.perf_counter() - start < spin:
-            continue
-        ctl[asleep] = 1
-        if ctl[_SEQ] == last:  # no command came in between: sleep
-            try:
-                pipe.recv_bytes()  # a wake-up (perhaps an old one: then watch again)
-            except EOFError:
-                return None
-        ctl[asleep] = 0
-        start = time.perf_counter()
-    return int(ctl[_SEQ])
 
 
 class ShardedBatchGame:
@@ -218,10 +76,10 @@ class ShardedBatchGame:
         self.n_p, self.n_cars = config.n_pursuers, config.n_pursuers + config.n_evaders
         bounds = np.linspace(0, n, workers + 1).round().astype(int)
         self._bounds = list(zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True))
-        self._shared = _Shared(n, self.n_cars)
+        self._shared = SharedArrays(n, self.n_cars)
         self._a = self._shared.arrays
-        self._control = SharedMemory(create=True, size=8 * (_HEAD + 2 * workers))
-        self._ctl = np.ndarray((_HEAD + 2 * workers,), np.int64, buffer=self._control.buf)
+        self._control = SharedMemory(create=True, size=8 * (HEAD + 2 * workers))
+        self._ctl = np.ndarray((HEAD + 2 * workers,), np.int64, buffer=self._control.buf)
         self._ctl[:] = 0
         self._pipes: list[Connection] = []
         self._procs: list[Any] = []
@@ -232,13 +90,13 @@ class ShardedBatchGame:
             for k, (lo, hi) in enumerate(self._bounds[1:]):
                 mine, theirs = context.Pipe()
                 args = (config, lo, hi, n, self.n_cars, names, k, float(spin), theirs)
-                proc = context.Process(target=_serve, args=args, daemon=True)
+                proc = context.Process(target=serve, args=args, daemon=True)
                 proc.start()
                 theirs.close()
                 self._pipes.append(mine)
                 self._procs.append(proc)
             lo, hi = self._bounds[0]
-            self._own = _Shard(config, lo, hi, n, self._shared.rows(lo, hi))
+            self._own = Shard(config, lo, hi, n, self._shared.rows(lo, hi))
             self._wait_started()
         except BaseException:
             self.close()
@@ -277,15 +135,18 @@ class ShardedBatchGame:
             raise ValueError(
                 f"steering of arena {bad[0]}, {self.config.agents[bad[1]]} is not finite"
             )
-        self._a["steering"][:] = steering
         a, (lo, hi) = self._a, self._bounds[0]
+        a["steering"][hi:] = steering[hi:]  # the workers' rows: this shard reads its own
         obs = np.empty_like(a["obs"])
-        self._call("step", max_cycles, obs[lo:hi])  # this shard's rows written in place
+        outputs = tuple(np.empty_like(a[k]) for k in OUTPUTS)
+        # this shard's rows written in place, while the workers step theirs
+        self._call(
+            "step", max_cycles, obs[lo:hi], steering[lo:hi], tuple(o[lo:hi] for o in outputs)
+        )
         obs[hi:] = a["obs"][hi:]
-        return (
-            obs, a["rewards"].copy(), a["terminated"].copy(), a["truncated"].copy(),
-            a["outcome"].copy(),
-        )  # fmt: skip
+        for out, k in zip(outputs, OUTPUTS, strict=True):
+            out[hi:] = a[k][hi:]
+        return (obs, *outputs)
 
     def observe(self) -> np.ndarray:
         """Every car's observation (n, cars, SIZE), float32, as ``BatchGame.observe()``."""
@@ -298,7 +159,7 @@ class ShardedBatchGame:
         return self._a["over"].copy()
 
     def __getattr__(self, name: str) -> np.ndarray:
-        if name in _STATE and "_a" in self.__dict__:
+        if name in STATE and "_a" in self.__dict__:
             self._call("state")
             return self._a[name].copy()
         raise AttributeError(name)
@@ -311,11 +172,11 @@ class ShardedBatchGame:
     def _call(self, command: str, *args: Any) -> None:
         self._check_open()
         ctl = self._ctl
-        ctl[_CODE] = _COMMANDS.index(command)
-        ctl[_ARG] = -1 if not args or args[0] is None else int(args[0])  # max_cycles
-        ctl[_SEQ] += 1  # the command, seen by the workers (written last)
+        ctl[CODE] = COMMANDS.index(command)
+        ctl[ARG] = -1 if not args or args[0] is None else int(args[0])  # max_cycles
+        ctl[SEQ] += 1  # the command, seen by the workers (written last)
         for k, pipe in enumerate(self._pipes):
-            if ctl[_HEAD + 2 * k + 1]:  # asleep: wake it
+            if ctl[HEAD + 2 * k + 1]:  # asleep: wake it
                 pipe.send_bytes(b"")
         try:
             getattr(self._own, command)(*args)
@@ -327,9 +188,9 @@ class ShardedBatchGame:
 
     def _wait(self) -> None:
         """Wait for every worker to finish the current command; raise their errors."""
-        ctl, seq, failed = self._ctl, int(self._ctl[_SEQ]), []
+        ctl, seq, failed = self._ctl, int(self._ctl[SEQ]), []
         for k, (pipe, proc) in enumerate(zip(self._pipes, self._procs, strict=True)):
-            done, checks = _HEAD + 2 * k, 0
+            done, checks = HEAD + 2 * k, 0
             while abs(int(ctl[done])) != seq:
                 checks += 1
                 if checks % 4096 == 0 and not proc.is_alive():
@@ -368,8 +229,8 @@ class ShardedBatchGame:
             return
         self._closed = True
         if "_ctl" in self.__dict__:
-            self._ctl[_CODE] = _COMMANDS.index("close")
-            self._ctl[_SEQ] += 1
+            self._ctl[CODE] = COMMANDS.index("close")
+            self._ctl[SEQ] += 1
         for pipe in self._pipes:
             with contextlib.suppress(OSError, ValueError):  # a worker already gone
                 pipe.send_bytes(b"")  # a sleeping worker wakes to the command
