@@ -35,8 +35,9 @@ from agents.registry import make_agent
 from agents.training import draw_starts
 from baselines.optimal import intercept
 from benchmarks.exploit import capturable_filter
+from benchmarks.population import config_argument, config_overrides
 from benchmarks.search_evader import SearchBudget, SearchEvader
-from twocars.config import GameConfig, make_config, parse_overrides
+from twocars.config import GameConfig, make_config
 from twocars.policies import default_evader
 from twocars.rules import arc_velocity
 from twocars.starts import Start
@@ -156,15 +157,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--pursuers", default="pn")
     parser.add_argument("--n-eval", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--config", action="append", default=[], metavar="KEY=VALUE",
-        help="a field of the game's config changed from the paper's (repeat for several)",
-    )  # fmt: skip
+    config_argument(parser)
     args = parser.parse_args(argv)
-    try:
-        overrides = parse_overrides(args.config)
-    except ValueError as err:
-        parser.error(str(err))
+    overrides = config_overrides(parser, args)
     names = [p.strip() for p in args.pursuers.split(",") if p.strip()]
     return bound(names, args.n_eval, args.seed, overrides=overrides)
 

@@ -188,11 +188,26 @@ def population_arguments(parser: argparse.ArgumentParser) -> None:
         help="--population's round-0 env-steps against the scripted evader (default: the "
         "converged track's, 1M)",
     )  # fmt: skip
+    config_argument(parser)
+
+
+def config_argument(parser: argparse.ArgumentParser) -> None:
+    """``--config KEY=VALUE`` (repeatable): a field of the game's config changed from the
+    paper's, e.g. ``pursuer_turn_rate=0.3``; read by ``config_overrides``."""
     parser.add_argument(
         "--config", action="append", default=[], metavar="KEY=VALUE",
-        help="--population: a field of the game's config changed from the paper's, e.g. "
+        help="a field of the game's config changed from the paper's, e.g. "
         "pursuer_turn_rate=0.3 (repeat for several)",
     )  # fmt: skip
+
+
+def config_overrides(parser: argparse.ArgumentParser, args: argparse.Namespace) -> dict[str, Any]:
+    """``--config``'s overrides (``twocars.config.parse_overrides``); a bad one is a
+    ``parser.error`` naming it."""
+    try:
+        return parse_overrides(args.config)
+    except ValueError as err:
+        parser.error(str(err))
 
 
 def population_from(
@@ -205,10 +220,7 @@ def population_from(
     folder = Path(args.out or "results/exploit_population")
     if min(1 if args.first_steps is None else args.first_steps, args.pursuer_steps) < 1:
         parser.error("--first-steps and --pursuer-steps must be >= 1")
-    try:
-        overrides = parse_overrides(args.config)
-    except ValueError as err:
-        parser.error(str(err))
+    overrides = config_overrides(parser, args)
     first = {} if args.first_steps is None else {"first_steps": args.first_steps}
     for seed in seeds:  # (seeds in separate processes into one --out merge too)
         population(folder / f"seed{seed}", args.population, seed, ppo_steps=args.ppo_steps,

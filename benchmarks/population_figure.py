@@ -52,6 +52,13 @@ def load(folders: Sequence[str | Path]) -> list[dict[str, Any]]:
     return out
 
 
+def _reach(rate: dict[str, Any], end: str) -> float:
+    """How far an interval's ``end`` lies from its mean (0 where it has none: one seed, or
+    every seed alike)."""
+    value = rate[end]
+    return 0.0 if value is None else abs(value - rate["mean"])
+
+
 def plot(summaries: Sequence[dict[str, Any]], path: str | Path) -> str:
     """The figure (PNG, written atomically); returns the file's name."""
     import matplotlib
@@ -76,13 +83,9 @@ def plot(summaries: Sequence[dict[str, Any]], path: str | Path) -> str:
             ax.axhspan(lo, hi, color="black", alpha=0.12)
         for k, s in enumerate(group):
             xs = [r["round"] + 0.08 * k for r in s["rounds"]]
-            ys = [r["best_response"]["mean"] for r in s["rounds"]]
-            err = [
-                [y - (r["best_response"]["ci_low"] if r["best_response"]["ci_low"] is not None else y)
-                 for y, r in zip(ys, s["rounds"], strict=True)],
-                [(r["best_response"]["ci_high"] if r["best_response"]["ci_high"] is not None else y) - y
-                 for y, r in zip(ys, s["rounds"], strict=True)],
-            ]  # fmt: skip
+            rates = [r["best_response"] for r in s["rounds"]]
+            ys = [r["mean"] for r in rates]
+            err = [[_reach(r, "ci_low") for r in rates], [_reach(r, "ci_high") for r in rates]]
             label = f"{LABELS.get(s.get('pursuer', 'ppo'), s.get('pursuer'))} vs its best response"
             ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, label=label)
         ax.set_title(game_title(json.loads(key)), fontsize=10)

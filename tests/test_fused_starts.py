@@ -65,15 +65,18 @@ def test_compiled_start_conditions_on_their_edges_are_numpys(kwargs):
         rest = slice(2 * third, k)
         pose[rest, 0, 0] = 2 * tx - pose[rest, n_p, 0] * (1.0 + hair[rest])
         pose[rest, 0, 1] = pose[rest, n_p, 1]
-    x0m, y0m = x0 + m, y0 + m
-    bounds = np.array([x0m, y0m, x1 - m, y1 - m])
+    bounds = np.array([x0 + m, y0 + m, x1 - m, y1 - m])
     tx, ty = cfg.target or (0.0, 0.0)
-    ok = np.empty(k, dtype=bool)
-    fused.starts.conditions(
-        pose, n_p, bounds, cfg.start_min_distance, cfg.capture_radius, cfg.target is not None,
-        tx, ty, cfg.car_radius + cfg.target_radius + m, ok,
+    kept = np.empty_like(pose)  # the candidates as drawn: 0 + 1 * pose is pose exactly
+    found = fused.draw_starts(
+        pose, np.zeros(3), np.ones(3), n_p, bounds, cfg.start_min_distance,
+        cfg.capture_radius, cfg.target is not None, tx, ty,
+        cfg.car_radius + cfg.target_radius + m, kept,
     )  # fmt: skip
     expected = conditions_batch(cfg, pose)
+    ok = np.zeros(k, dtype=bool)  # the kept candidates' rows (they are kept in order)
+    rows = {row.tobytes(): j for j, row in enumerate(pose)}
+    ok[[rows[row.tobytes()] for row in kept[:found]]] = True
     heads = pose[:, :n_p, 2].ravel()[:3000]
     if all(np.cos(v) == math.cos(v) and np.sin(v) == math.sin(v) for v in heads):
         assert np.array_equal(ok, expected)

@@ -50,45 +50,36 @@ def draw_starts(
     return found
 
 
-@jit
-def conditions(
-    poses: np.ndarray, n_p: int, bounds: np.ndarray, min_distance: float,
-    capture_radius: float, has_target: bool, tx: float, ty: float, target_clearance: float,
-    ok: np.ndarray,
-) -> None:  # fmt: skip
-    """``conditions_batch``'s mask of ``poses`` (k, cars, 3) into ``ok`` (k,), with
-    ``draw_starts``' test (its arguments)."""
-    lo_x, lo_y, hi_x, hi_y = bounds[0], bounds[1], bounds[2], bounds[3]
-    for k in range(poses.shape[0]):
-        ok[k] = _meets(poses[k], n_p, lo_x, lo_y, hi_x, hi_y, min_distance, capture_radius,
-                       has_target, tx, ty, target_clearance)  # fmt: skip
+@inline
+def _by_squares(p: float, q: float) -> int:
+    """1 where sqrt(p) > sqrt(q) surely, -1 where sqrt(p) < sqrt(q) surely (the squares
+    differ by more than a billionth, far beyond their rounding: libm's ``hypot`` is within
+    an ulp, a sum of squares within two), 0 where ``hypot`` must decide."""
+    if p > q * (1.0 + 1e-9):
+        return 1
+    if p < q * (1.0 - 1e-9):
+        return -1
+    return 0
 
 
 @inline
 def _beyond(dx: float, dy: float, c: float, strict: bool) -> bool:
-    """hypot(dx, dy) > c (``strict``) or >= c, as libm's ``hypot`` compares: by the squares
-    where they differ by more than a billionth (far beyond their rounding: hypot is within
-    an ulp, the squares' sum within two), else by ``hypot``."""
-    q, c2 = dx * dx + dy * dy, c * c
+    """hypot(dx, dy) > c (``strict``) or >= c, as libm's ``hypot`` compares."""
     if c < 0.0:  # (the config's distances are >= 0)
         return True
-    if q > c2 * (1.0 + 1e-9):
-        return True
-    if q < c2 * (1.0 - 1e-9):
-        return False
+    settled = _by_squares(dx * dx + dy * dy, c * c)
+    if settled:
+        return settled > 0
     d = math.hypot(dx, dy)
     return d > c if strict else d >= c
 
 
 @inline
 def _farther(dx: float, dy: float, ex: float, ey: float) -> bool:
-    """hypot(dx, dy) > hypot(ex, ey), as libm's compare: by the squares where they differ
-    by more than a billionth, else by ``hypot``."""
-    p, e = dx * dx + dy * dy, ex * ex + ey * ey
-    if p > e * (1.0 + 1e-9):
-        return True
-    if p < e * (1.0 - 1e-9):
-        return False
+    """hypot(dx, dy) > hypot(ex, ey), as libm's compare."""
+    settled = _by_squares(dx * dx + dy * dy, ex * ex + ey * ey)
+    if settled:
+        return settled > 0
     return math.hypot(dx, dy) > math.hypot(ex, ey)
 
 
