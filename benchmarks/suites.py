@@ -39,6 +39,9 @@ class Suite:
     best_response_learners: bool = False
     """Whether an ``exploited`` scenario (the pursuer against best responses) runs the
     learners too (else the fixed laws only)."""
+    best_response_unbatched: bool = True
+    """Whether an ``exploited`` scenario runs the pursuers without an array version too
+    (their best responses play them game by game: ``SLOW_BEST_RESPONSE``)."""
 
     def __post_init__(self) -> None:
         bad = [t for t in self.tracks if t not in TRACKS]
@@ -67,15 +70,33 @@ class Suite:
                 converged_everywhere=bool(data.get("converged_everywhere", True)),
                 steps=int(data.get("steps", 0)),
                 best_response_learners=bool(data.get("best_response_learners", False)),
+                best_response_unbatched=bool(data.get("best_response_unbatched", True)),
             )
         except (KeyError, TypeError, ValueError) as err:
             raise ValueError(f"not a suite: {err!r}") from None
 
 
+SLOW_BEST_RESPONSE = (
+    "no array version: its best responses play it game by game (about 20 minutes a seed on "
+    "2 cores), beyond this suite's budget; `full` runs them"
+)
+"""Why a suite without ``best_response_unbatched`` skips a pursuer's best responses."""
+
 SUITES: dict[str, Suite | None] = {
     "quick": Suite(None, None, (0,), 40, 30, 20, 15),
-    # both tracks, the converged one on the headline game only (<= 15 minutes on 2 cores)
-    "default": Suite(None, None, (0, 1, 2), 1100, 200, 110, 50, TRACKS, converged_everywhere=False),
+    # both tracks, the converged one on the headline game only
+    "default": Suite(
+        None,
+        None,
+        (0, 1, 2),
+        1100,
+        200,
+        110,
+        50,
+        TRACKS,
+        converged_everywhere=False,
+        best_response_unbatched=False,
+    ),
     # the headline figures: both tracks, every scenario, 10 seeds
     "full": Suite(
         None, None, tuple(range(10)), 1100, 200, 110, 50, TRACKS, best_response_learners=True
@@ -116,6 +137,15 @@ def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
             ):
                 continue  # the suite's choice: best responses to the fixed laws only
             label = f"{agent} x {scenario_name}" + (f" ({track})" if track != "paper" else "")
+            if (
+                scenario.exploited
+                and suite.agents is None
+                and not suite.best_response_unbatched
+                and not agent_class(agent).batched
+            ):
+                if track == suite.tracks[0]:
+                    skipped.append(f"{label}: {SLOW_BEST_RESPONSE}")
+                continue
             reason = compatible(agent, scenario)
             if reason:
                 if track == suite.tracks[0]:
