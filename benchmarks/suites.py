@@ -77,8 +77,8 @@ class Suite:
 
 
 SLOW_BEST_RESPONSE = (
-    "no array version: its best responses play it game by game (about 20 minutes a seed on "
-    "2 cores), beyond this suite's budget; `full` runs them"
+    "no array version: its best responses play it game by game (13-23 minutes a seed on "
+    "one core, measured), beyond this suite's budget; `full` runs them"
 )
 """Why a suite without ``best_response_unbatched`` skips a pursuer's best responses."""
 
@@ -137,15 +137,6 @@ def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
             ):
                 continue  # the suite's choice: best responses to the fixed laws only
             label = f"{agent} x {scenario_name}" + (f" ({track})" if track != "paper" else "")
-            if (
-                scenario.exploited
-                and suite.agents is None
-                and not suite.best_response_unbatched
-                and not agent_class(agent).batched
-            ):
-                if track == suite.tracks[0]:
-                    skipped.append(f"{label}: {SLOW_BEST_RESPONSE}")
-                continue
             reason = compatible(agent, scenario)
             if reason:
                 if track == suite.tracks[0]:
@@ -155,6 +146,15 @@ def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
             if reason:
                 if agent_class(agent).training != "none":  # a fixed law: its paper run
                     skipped.append(f"{label}: {reason}")
+                continue
+            if (
+                scenario.exploited
+                and suite.agents is None
+                and not suite.best_response_unbatched
+                and not agent_class(agent).batched
+            ):
+                if track == suite.tracks[0]:
+                    skipped.append(f"{label}: {SLOW_BEST_RESPONSE}")
                 continue
             for seed in suite.seeds:
                 fixed = agent_class(agent).training == "none" and not scenario.opponent_learns()
