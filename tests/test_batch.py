@@ -19,14 +19,23 @@ from twocars.vector import PursuerVectorEnv
 
 
 @pytest.mark.parametrize(
-    "kwargs", [{}, {"n_pursuers": 2}, {"n_pursuers": 3, "n_evaders": 2}, {"target": None}]
+    "kwargs",
+    [
+        {},
+        {"n_pursuers": 2},
+        {"n_pursuers": 3, "n_evaders": 2},
+        {"target": None},
+        # a variant: a pursuer that turns around in the arena, long steps, a fast evader
+        {"pursuer_turn_rate": 0.3, "dt": 0.2, "evader_speed": 20.0, "step_reward_weight": 3.0},
+    ],
 )
 def test_batched_arenas_reproduce_the_single_env(kwargs):
     cfg = twocars.make_config(**kwargs)
     rng = np.random.default_rng(0)
     n = 6
     starts = [sample_start(cfg, rng) for _ in range(n)]
-    actions = rng.uniform(-1, 1, (400, n, len(cfg.agents)))
+    # the single env's actions are float32: the batch steers by the same numbers
+    actions = rng.uniform(-1, 1, (400, n, len(cfg.agents))).astype(np.float32).astype(np.float64)
     game = BatchGame(cfg, n)
     game.reset(starts)
     first = game.observe()

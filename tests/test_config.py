@@ -44,6 +44,23 @@ def test_invalid_values_name_the_field(key, value):
         make_config(**{key: value})
 
 
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"dt": 1.0},  # the pursuer, the faster car
+        {"pursuer_speed": 10.0, "evader_speed": 30.0, "dt": 0.5, "target": None},
+        {"evader_speed": 60.0},  # at the paper's dt, 5.4 px: past the 5 px car radius
+        {"dt_jitter": 0.02, "dt_range": (0.05, 0.3)},  # the longest jittered step
+    ],
+)
+def test_a_step_that_could_jump_a_car_past_a_wall_or_another_car_is_refused(overrides):
+    # pymunk tests contacts at the end of a step only: a car moving more than its radius in
+    # one could pass through a wall, the target or the other car (a fast evader did)
+    with pytest.raises(ValueError, match="too long: an? (pursuer|evader) would move"):
+        make_config(**overrides)
+    make_config(evader_speed=55.0)  # 4.95 px a step: within the radius
+
+
 def test_unknown_key_is_named():
     with pytest.raises(ValueError, match="pursuer_sped"):
         make_config(pursuer_sped=3.0)

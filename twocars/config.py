@@ -158,13 +158,16 @@ class GameConfig:
                 raise ValueError(f"target {self.target} lies outside the arena {self.arena}")
         if 2 * self.start_margin >= min(x1 - x0, y1 - y0):
             raise ValueError(f"start_margin {self.start_margin} leaves no room in {self.arena}")
+        # pymunk tests contacts at a step's end only: a car that moves more than its radius
+        # in a step could pass through another car, a wall or the target unseen
         longest = max(self.dt, self.dt_range[1] if self.dt_jitter else 0.0)
-        if self.pursuer_speed * longest > self.capture_radius / 2:
+        speed, car = max((self.pursuer_speed, "a pursuer"), (self.evader_speed, "an evader"))
+        if speed * longest > self.capture_radius / 2:
             step = f"dt ({self.dt} s)" if longest == self.dt else f"dt_range's top ({longest} s)"
             raise ValueError(
-                f"{step} is too long: a pursuer would move {self.pursuer_speed * longest:.3g}"
-                f" px in a step, more than half the capture radius ({self.capture_radius} px),"
-                " and could pass through an evader"
+                f"{step} is too long: {car} would move {speed * longest:.3g} px in a step, "
+                f"more than half the capture radius ({self.capture_radius} px), and could "
+                "pass through another car, a wall or the target"
             )
 
     # ---- derived quantities -------------------------------------------------------------
