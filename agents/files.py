@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import tokenize
 import zipfile
 from collections.abc import Mapping
 from typing import Any
@@ -193,7 +194,14 @@ class AgentFile:
                 data = f.read(nbytes)
         except AgentFileError:
             raise
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as err:
+        except (
+            OSError,
+            ValueError,
+            EOFError,
+            SyntaxError,
+            tokenize.TokenError,
+            zipfile.BadZipFile,
+        ) as err:  # (numpy parses the header's text as Python)
             raise AgentFileError(f"{path}: {name} is not a readable array: {err}") from err
         if len(data) != nbytes:
             raise AgentFileError(f"{path}: {name} is truncated")

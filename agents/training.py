@@ -181,6 +181,17 @@ def batched_plan(
     return mine, others, laws, games, next_starts
 
 
+TRAINING_STREAM = 0x7A1
+"""The entropy that sets training games' env seeds apart from other uses of a run's seed."""
+
+
+def game_seed(seed: int, game: int) -> int:
+    """The env's seed for training game ``game`` of a run seeded ``seed``: the realism
+    options' noise, jittered steps and lost packets drawn reproducibly, from a stream of
+    their own (evaluation games are reset with ``seed + k``)."""
+    return int(np.random.SeedSequence([TRAINING_STREAM, seed, game]).generate_state(1)[0])
+
+
 def train_online(
     agent: Agent,
     config: GameConfig,
@@ -233,8 +244,9 @@ def train_online(
     ):
         t0 = time.perf_counter()
         played = play_game(
-            env, policies, starts[game], explore=drivers, until=learners, on_step=learn
-        )
+            env, policies, starts[game], seed=game_seed(seed, game), explore=drivers,
+            until=learners, on_step=learn,
+        )  # fmt: skip
         report.env_steps += played["steps"]
         report.games += 1
         for a in distinct:

@@ -92,9 +92,10 @@ def summarise(games: Sequence[GameRecord], evaders: Sequence[str]) -> dict[str, 
 
 
 def trajectory(
-    config: GameConfig, policies: Mapping[str, Policy], start: Start | str
+    config: GameConfig, policies: Mapping[str, Policy], start: Start | str, seed: int = 0
 ) -> dict[str, Any]:
-    """Every car's positions through one game from ``start``, and how it ended."""
+    """Every car's positions through one game from ``start`` (the env reset with ``seed``:
+    the realism options' draws reproducible), and how it ended."""
     env = twocars.parallel_env(config=config)
     paths: dict[str, list[Any]] = {}
 
@@ -105,7 +106,7 @@ def trajectory(
         for a, info in step.infos.items():
             paths[a].append(info["pose"][:2])
 
-    game = play_game(env, policies, start, on_reset=first, on_step=follow)
+    game = play_game(env, policies, start, seed=seed, on_reset=first, on_step=follow)
     return {"paths": {a: np.array(p) for a, p in paths.items()}, "final": game["outcomes"]}
 
 

@@ -64,7 +64,7 @@ def played_time(config: GameConfig, start: Start, agent: str) -> float:
     pursuer = make_agent(agent, config, role="pursuer")
     evader = default_evader(config)
     drivers = {a: pursuer if a.startswith("pursuer") else evader for a in config.agents}
-    return game_time(play_game(twocars.parallel_env(config=config), drivers, start))
+    return game_time(play_game(twocars.parallel_env(config=config), drivers, start, seed=0))
 
 
 def load_function(spec: Function) -> Callable[..., Any]:

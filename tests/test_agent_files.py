@@ -297,6 +297,18 @@ def test_malformed_arrays_are_refused(tmp_path, agent, change, message):
         Agent.load(_write(tmp_path / "bad.npz", header, arrays))
 
 
+@pytest.mark.parametrize("flip", [b"{'descr'", b"'shape'", b"}"])
+def test_a_corrupted_array_header_is_named(tmp_path, flip):
+    # numpy reads an array's .npy header as a Python literal: a corrupted byte there raised
+    # the tokenizer's or the parser's own error, not the file's
+    make_agent("facl", CFG).save(tmp_path / "a.npz")
+    data = bytearray((tmp_path / "a.npz").read_bytes())
+    data[data.index(flip)] ^= 0xFF
+    (tmp_path / "bad.npz").write_bytes(bytes(data))
+    with pytest.raises(AgentFileError, match="bad.npz: .* is not a readable array"):
+        Agent.load(tmp_path / "bad.npz")
+
+
 def test_a_ppo_header_without_its_weights_is_refused(tmp_path, ppo):
     ppo.save(tmp_path / "ppo.npz")
     header, arrays = _parts(tmp_path / "ppo.npz")

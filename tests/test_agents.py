@@ -128,10 +128,14 @@ def test_save_load_round_trip_and_errors(tmp_path):
         Agent.load(tmp_path / "other.npz")
 
 
-def test_learning_is_reproducible():
+@pytest.mark.parametrize("preset", [None, "experiment"])
+def test_learning_is_reproducible(preset):
+    # "experiment": the robots' noise, jittered steps, lost packets and lag, drawn by the env
+    cfg = CFG if preset is None else twocars.make_config(preset)
+
     def run():
-        agent = FACL(CFG, seed=5)
-        train_online(agent, CFG, games=8, seed=2, opponents={"evader_0": seek_target(CFG)})
+        agent = FACL(cfg, seed=5)
+        train_online(agent, cfg, games=8, seed=2, opponents={"evader_0": seek_target(cfg)})
         return agent.actor_table, agent.critic_table
 
     (a1, c1), (a2, c2) = run(), run()
