@@ -36,6 +36,16 @@ def vector_env_steps_per_second(n: int, steps: int, seed: int = 0) -> float:
     return n * steps / (time.perf_counter() - start)
 
 
+def play(arenas: Any, actions: np.ndarray, pool: np.ndarray, first: int, count: int) -> None:
+    """Steps ``first`` .. ``first + count - 1`` of batched ``arenas`` (a ``BatchGame`` or
+    ``ShardedBatchGame``): step k steers by ``actions[k % 8]``, and the arenas it finishes
+    restart from ``pool``'s starts, in turn from k."""
+    for k in range(first, first + count):
+        arenas.step(actions[k % 8])
+        done = np.flatnonzero(arenas.over())
+        arenas.reset_poses(pool[(k + np.arange(len(done))) % 256], done)
+
+
 def batched_steps_per_second(
     n: int, steps: int, seed: int = 0, workers: int = 1
 ) -> tuple[float, float]:
@@ -57,15 +67,9 @@ def batched_steps_per_second(
     game.reset_poses(pool[np.arange(n) % 256], np.arange(n))
     actions = rng.uniform(-1.0, 1.0, (8, n, game.n_cars))
 
-    def play(first: int, count: int) -> None:
-        for k in range(first, first + count):
-            game.step(actions[k % 8])
-            done = np.flatnonzero(game.over())
-            game.reset_poses(pool[(k + np.arange(len(done))) % 256], done)
-
-    play(0, WARMUP)  # untimed: the first steps fault in the step's fresh memory
+    play(game, actions, pool, 0, WARMUP)  # untimed: the first steps fault in fresh memory
     start = time.perf_counter()
-    play(WARMUP, steps)
+    play(game, actions, pool, WARMUP, steps)
     rate = n * steps / (time.perf_counter() - start)
     if workers > 1:
         game.close()
@@ -112,20 +116,14 @@ def interleaved_shares(
     )
     env.reset(seed=seed)
     learner = rng.uniform(-1.0, 1.0, (8, n, 1)).astype(np.float32)
-    count = [0]
+    count = [1]  # the next step's number, shared by the batched arenas and the processes
 
-    def play(arenas: Any, m: int) -> None:
-        for _ in range(m):
-            k = count[0] = count[0] + 1
-            arenas.step(actions[k % 8])
-            done = np.flatnonzero(arenas.over())
-            arenas.reset_poses(pool[(k + np.arange(len(done))) % 256], done)
+    def stepper(arenas: Any) -> Any:
+        def part(m: int) -> None:
+            play(arenas, actions, pool, count[0], m)
+            count[0] += m
 
-    def batched(m: int) -> None:
-        play(game, m)
-
-    def sharded(m: int) -> None:
-        play(games[2], m)
+        return part
 
     def vector(m: int) -> None:
         for k in range(m):
@@ -135,7 +133,7 @@ def interleaved_shares(
         for _ in range(m):
             physics.step_physics()
 
-    parts = (batched, vector, alone, sharded)[: 4 if workers > 1 else 3]
+    parts = [stepper(game), vector, alone] + ([stepper(games[2])] if workers > 1 else [])
     spent = [0.0] * len(parts)
     for part in parts:  # untimed: the first steps fault in fresh memory
         part(WARMUP)

@@ -124,17 +124,14 @@ def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
         runs: dict[str, list[RunSpec]] = {track: [] for track in TRACKS}
         by_scenario.append(runs)
         agents = suite.agents or benchmarked(scenario.role)
+        chosen = scenario.exploited and suite.agents is None  # the suite picks the pursuers
         for track, agent in product(suite.tracks, agents):
+            cls = agent_class(agent)
             if track == "converged" and not (suite.converged_everywhere or scenario.headline):
                 continue
-            if suite.agents is None and track not in agent_class(agent).benchmark_tracks:
+            if suite.agents is None and track not in cls.benchmark_tracks:
                 continue  # as benchmark_roles: the suites' own choice; a named agent runs
-            if (
-                scenario.exploited
-                and suite.agents is None
-                and not suite.best_response_learners
-                and agent_class(agent).training != "none"
-            ):
+            if chosen and not suite.best_response_learners and cls.training != "none":
                 continue  # the suite's choice: best responses to the fixed laws only
             label = f"{agent} x {scenario_name}" + (f" ({track})" if track != "paper" else "")
             reason = compatible(agent, scenario)
@@ -144,20 +141,15 @@ def plan(suite: Suite, cache: str) -> tuple[list[RunSpec], list[str]]:
                 continue
             reason = on_track(agent, scenario, track)
             if reason:
-                if agent_class(agent).training != "none":  # a fixed law: its paper run
+                if cls.training != "none":  # a fixed law: its paper run
                     skipped.append(f"{label}: {reason}")
                 continue
-            if (
-                scenario.exploited
-                and suite.agents is None
-                and not suite.best_response_unbatched
-                and not agent_class(agent).batched
-            ):
+            if chosen and not suite.best_response_unbatched and not cls.batched:
                 if track == suite.tracks[0]:
                     skipped.append(f"{label}: {SLOW_BEST_RESPONSE}")
                 continue
             for seed in suite.seeds:
-                fixed = agent_class(agent).training == "none" and not scenario.opponent_learns()
+                fixed = cls.training == "none" and not scenario.opponent_learns()
                 if fixed and seed != suite.seeds[0]:
                     continue  # a fixed law against a fixed law: every seed gives the same record
                 runs[track].append(_spec(suite, agent, scenario_name, seed, track, cache))
