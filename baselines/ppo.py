@@ -195,7 +195,12 @@ class PPOAgent(Agent):
         return None
 
     def seed(self, seed: int | None) -> None:
+        """The seed of the net's initialisation, its sampling and its envs' starts; a model
+        that exists already (trained or loaded) is reseeded (SB3's ``set_random_seed``), so
+        training on from it is the same for the same seed."""
         self.seed_value = seed
+        if self.model is not None:
+            self.model.set_random_seed(seed)
 
     def hyperparameters(self) -> dict[str, Any]:
         return {

@@ -105,6 +105,28 @@ def test_ppo_round_trip_is_plain_arrays_and_acts_identically(tmp_path, ppo):
     assert report.env_steps >= 64
 
 
+def _trained_on(agent: PPOAgent, seed: int) -> dict[str, np.ndarray]:
+    agent.seed(seed)
+    agent.train(0, {"evader_0": seek_target(CFG)}, starts=[twocars.PAPER_TEST_START] * 2)
+    return agent.arrays()
+
+
+def test_a_ppo_model_is_reseeded_and_trains_on_the_same_after_loading(tmp_path):
+    """``seed`` reaches a model that exists (it had kept the seed it was built with), and a
+    loaded agent trains on as the agent it was saved from does, for the same seed."""
+    ppo, path = PPOAgent(CFG, seed=0, **SMALL_PPO), tmp_path / "ppo.npz"
+    _trained_on(ppo, 0)
+    ppo.save(path)
+    on = _trained_on(Agent.load(path), 5)
+    again = _trained_on(Agent.load(path), 5)
+    other = _trained_on(Agent.load(path), 6)
+    assert on.keys() == again.keys() == other.keys()
+    assert all(np.array_equal(on[k], again[k]) for k in on)
+    assert not all(np.array_equal(on[k], other[k]) for k in on)  # the seed is used
+    kept = _trained_on(ppo, 5)  # the saved agent itself, trained on in this process
+    assert all(np.array_equal(on[k], kept[k]) for k in on)
+
+
 def test_sb3_zip_is_refused_and_converted_only_when_trusted(tmp_path, ppo):
     path = tmp_path / "sb3.zip"
     ppo.model.save(path)
