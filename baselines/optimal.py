@@ -20,7 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twocars import fused
 from twocars.config import GameConfig
+from twocars.fused import seek_path
 from twocars.observation import SIZE, index
 from twocars.policies import seek_target
 from twocars.rules import arc_velocity
@@ -32,8 +34,16 @@ CS, CC = 1, 2  # a full turn then straight; a full turn then the opposite full t
 
 def evader_path(config: GameConfig, pose: tuple[float, float, float], steps: int | None = None):
     """Positions (x[k], y[k]) at t = k dt of the paper's evader from ``pose`` (k = 0 ..), up
-    to the step it reaches the target (``reached`` True) or ``steps`` (default max_cycles)."""
+    to the step it reaches the target (``reached`` True) or ``steps`` (default max_cycles).
+    With numba, its turn is compiled (``twocars.fused.seek_path``: the same numbers)."""
     steps = config.max_cycles if steps is None else steps
+    if fused.ENABLED:
+        return _compiled_path(config, pose, steps)
+    return _python_path(config, pose, steps)
+
+
+def _python_path(config: GameConfig, pose: tuple[float, float, float], steps: int):
+    """``evader_path`` in Python: the law and the env's kinematics, step by step."""
     law = seek_target(config)
     obs = np.zeros(SIZE)
     x, y, th = pose
@@ -47,16 +57,67 @@ def evader_path(config: GameConfig, pose: tuple[float, float, float], steps: int
         obs[_X], obs[_Y], obs[_H] = x, y, th
         w = w_max * law(obs)
         if w == 0.0:  # on the straight to the target: the rest in closed form
-            k = np.arange(1, steps - len(xs) + 2)  # up to index steps
-            sx, sy = x + v * dt * k * math.cos(th), y + v * dt * k * math.sin(th)
-            inside = np.flatnonzero(np.hypot(tx - sx, ty - sy) < reach)
-            end = int(inside[0]) + 1 if len(inside) else len(k)
-            return np.r_[xs, sx[:end]], np.r_[ys, sy[:end]], bool(len(inside))
+            return _straight(config, np.array(xs), np.array(ys), th, steps)
         vx, vy = arc_velocity(v, w, th, dt)  # the env's kinematics, integrated as pymunk does
         x, y, th = x + vx * dt, y + vy * dt, th + w * dt
         xs.append(x)
         ys.append(y)
     return np.array(xs), np.array(ys), math.hypot(tx - x, ty - y) < reach
+
+
+def _straight(config: GameConfig, xs: np.ndarray, ys: np.ndarray, th: float, steps: int):
+    """The path from its last position ``xs[-1], ys[-1]`` on, heading ``th`` straight on,
+    up to the target or index ``steps``."""
+    x, y, v, dt = float(xs[-1]), float(ys[-1]), config.evader_speed, config.dt
+    tx, ty = config.target  # type: ignore[misc]
+    reach = config.car_radius + config.target_radius
+    k = np.arange(1, steps - len(xs) + 2)  # up to index steps
+    sx, sy = x + v * dt * k * math.cos(th), y + v * dt * k * math.sin(th)
+    inside = np.flatnonzero(np.hypot(tx - sx, ty - sy) < reach)
+    end = int(inside[0]) + 1 if len(inside) else len(k)
+    return np.r_[xs, sx[:end]], np.r_[ys, sy[:end]], bool(len(inside))
+
+
+def _compiled_path(config: GameConfig, pose: tuple[float, float, float], steps: int):
+    """``_python_path`` with its turn compiled (``twocars.fused.seek_path.turn``); what the
+    kernel cannot be sure of (a partial step of the turn, a pose a hair from the target) is
+    decided here, as ``_python_path`` does."""
+    law, obs = seek_target(config), np.zeros(SIZE)
+    v, w_max, dt = config.evader_speed, config.evader_turn_rate, config.dt  # seek_target's
+    tx, ty = config.target  # type: ignore[misc]
+    reach, rect = config.car_radius + config.target_radius, np.array(config.arena, np.float64)
+    state = np.array(pose, dtype=np.float64)
+    xs, ys = np.empty(steps + 1), np.empty(steps + 1)
+    xs[0], ys[0] = state[0], state[1]
+    n, tested = 0, False
+    while True:
+        n, how = seek_path.turn(
+            state, n, steps, v, w_max, dt, v / w_max, tx, ty, rect, w_max * dt, reach, xs, ys,
+            tested,
+        )  # fmt: skip
+        x, y, th = (float(c) for c in state)
+        if how == seek_path.UNSURE:
+            if math.hypot(tx - x, ty - y) < reach:
+                return xs[: n + 1], ys[: n + 1], True
+            tested = True
+            continue
+        tested = False
+        if how == seek_path.UNSETTLED:  # this pose steered as _python_path does
+            obs[_X], obs[_Y], obs[_H] = x, y, th
+            w = w_max * law(obs)
+            if w != 0.0:
+                vx, vy = arc_velocity(v, w, th, dt)
+                state[:] = x + vx * dt, y + vy * dt, th + w * dt
+                n += 1
+                xs[n], ys[n] = state[0], state[1]
+                continue
+            how = seek_path.STRAIGHT
+        xs, ys = xs[: n + 1], ys[: n + 1]
+        if how == seek_path.STRAIGHT:
+            return _straight(config, xs, ys, th, steps)
+        if how == seek_path.REACHED:
+            return xs, ys, True
+        return xs, ys, math.hypot(tx - x, ty - y) < reach
 
 
 @dataclass(frozen=True)
@@ -113,18 +174,24 @@ def rollouts(
     k = k[None, :]
     xs = np.empty((2, 2, n_switch, k.shape[1]))
     ys = np.empty_like(xs)
+    turned = np.minimum(k, n)  # steps spent in the first turn
+    after = (k - turned) * dt  # time since the switch
+    steps = np.arange(int(turned.max(initial=0)) + 1)  # the values turned takes
+    still = (k - turned) == 0  # the CC path not yet switched: the first turn's heading
     for a, sigma in enumerate((1.0, -1.0)):
         cx, cy = x - sigma * r * math.sin(th), y + sigma * r * math.cos(th)
-        turned = np.minimum(k, n)  # steps spent in the first turn
-        h1 = th + sigma * w * dt * turned  # heading after them
-        s1, c1 = np.sin(h1), np.cos(h1)
+        # heading after the first turn, th + sigma w dt turned: its sines and cosines once
+        # for each number of steps turned (the same numbers as on the whole grid)
+        h_turned = th + sigma * w * dt * steps
+        s1, c1 = np.sin(h_turned)[turned], np.cos(h_turned)[turned]
         px, py = cx + sigma * r * s1, cy - sigma * r * c1  # on the first turning circle
-        after = (k - turned) * dt  # time since the switch
         xs[0, a] = px + v * after * c1  # CS: straight on
         ys[0, a] = py + v * after * s1
-        h2 = h1 - sigma * w * after  # CC: the opposite turn, on a circle tangent to the first
-        xs[1, a] = px + sigma * r * (s1 - np.sin(h2))
-        ys[1, a] = py - sigma * r * (c1 - np.cos(h2))
+        h2 = h_turned[turned] - sigma * w * after  # CC: the opposite turn, tangent to the first
+        s2, c2 = s1.copy(), c1.copy()  # h2 is h1 exactly where the switch is still to come
+        s2[~still], c2[~still] = np.sin(h2[~still]), np.cos(h2[~still])
+        xs[1, a] = px + sigma * r * (s1 - s2)
+        ys[1, a] = py - sigma * r * (c1 - c2)
     return xs, ys
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import subprocess
 import sys
 
@@ -13,9 +14,13 @@ from agents.base import Agent, AgentFileError
 from agents.facl import FACL, TABLE_3
 from agents.registry import agent_class, available, make_agent
 from agents.training import train_online
+from baselines import optimal
 from baselines.optimal import capturable, evader_path, solve_start
 from benchmarks.evaluate import evaluation_starts, play_games, summarise
+from twocars import fused
+from twocars.fused import seek_path
 from twocars.policies import seek_target
+from twocars.rules import arc_velocity
 
 CFG = twocars.make_config()
 
@@ -87,6 +92,58 @@ def test_evader_path_is_the_envs_evader():
     n = min(len(xs), len(px) - 1)
     assert n > 20
     assert np.allclose(np.array(xs[:n]), np.c_[px[1 : n + 1], py[1 : n + 1]], atol=1e-6)
+
+
+@pytest.mark.skipif(not fused.AVAILABLE, reason="numba is not installed")
+@pytest.mark.parametrize(
+    "overrides",
+    [{}, {"evader_turn_rate": 0.5, "dt": 0.2}, {"target": (30.0, 40.0), "evader_speed": 25.0}],
+)
+def test_the_compiled_evader_path_is_the_python_loops(overrides, monkeypatch):
+    """The same positions and ending, bit for bit, from random poses and from poses a hair
+    from the target (where the kernel hands the target's test back), every way the kernel
+    stops met."""
+    cfg, rng = twocars.make_config(**overrides), np.random.default_rng(5)
+    x0, y0, x1, y1 = cfg.arena
+    tx, ty = cfg.target
+    reach = cfg.car_radius + cfg.target_radius
+    poses = [tuple(rng.uniform((x0, y0, -4.0), (x1, y1, 4.0))) for _ in range(400)]
+    for gap in (-1e-12, 0.0, 1e-12, 1e-10, 0.05):
+        a = rng.uniform(-np.pi, np.pi, 20)
+        poses += [(tx + (reach + gap) * np.cos(t), ty + (reach + gap) * np.sin(t), t) for t in a]
+    kernel, ways = seek_path.turn, set()
+
+    def turn(*args):
+        n, how = kernel(*args)
+        ways.add(how)
+        return n, how
+
+    monkeypatch.setattr(seek_path, "turn", turn)
+    for pose in poses:
+        for steps in (0, 1, 5, cfg.max_cycles):
+            compiled = optimal._compiled_path(cfg, pose, steps)
+            python = optimal._python_path(cfg, pose, steps)
+            assert all(np.array_equal(c, p) for c, p in zip(compiled, python, strict=True))
+    assert ways == {seek_path.TURNING, seek_path.REACHED, seek_path.STRAIGHT, seek_path.UNSURE,
+                    seek_path.UNSETTLED}  # fmt: skip
+
+
+def test_the_interception_rollouts_are_the_envs_arcs():
+    """Every CS and CC control's positions after k steps, switching after n, as stepping the
+    env's kinematics (``arc_velocity``) gives them, before and after the switch."""
+    pose, k, n_switch = (60.0, 80.0, 0.7), np.arange(1, 40), 30
+    xs, ys = optimal.rollouts(CFG, pose, k, n_switch)
+    w, v, dt = CFG.pursuer_turn_rate, CFG.pursuer_speed, CFG.dt
+    for kind, side, n in itertools.product((0, 1), (0, 1), (0, 7, 29)):
+        sigma = 1.0 if side == 0 else -1.0
+        x, y, th = pose
+        for step in range(1, k[-1] + 1):
+            turn = sigma * w if step <= n else (0.0 if kind == 0 else -sigma * w)
+            vx, vy = arc_velocity(v, turn, th, dt)
+            x, y, th = x + vx * dt, y + vy * dt, th + turn * dt
+            assert (xs[kind, side, n, step - 1], ys[kind, side, n, step - 1]) == pytest.approx(
+                (x, y), abs=1e-9
+            )
 
 
 def test_optimal_agent_meets_the_solver_and_beats_everyone():
