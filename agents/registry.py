@@ -26,6 +26,7 @@ An agent file's header is only looked up among registered names and entry points
 from __future__ import annotations
 
 import importlib
+import inspect
 import pkgutil
 from collections.abc import Callable
 from importlib.metadata import entry_points
@@ -172,5 +173,15 @@ def benchmarked(role: str) -> list[str]:
 
 
 def make_agent(name: str, config: GameConfig, role: str = "pursuer", **kwargs: Any) -> Agent:
-    """An agent by name, for ``role`` in the game ``config``."""
-    return agent_class(name)(config, role=role, **kwargs)
+    """An agent by name, for ``role`` in the game ``config``, with hyper-parameters
+    ``kwargs``: one its class does not take is a ``ValueError`` naming those it does."""
+    cls = agent_class(name)
+    parameters = inspect.signature(cls.__init__).parameters
+    if not any(p.kind is p.VAR_KEYWORD for p in parameters.values()):
+        valid = [k for k in parameters if k not in ("self", "config", "role")]
+        unknown = sorted(set(kwargs) - set(valid))
+        if unknown:
+            raise ValueError(
+                f"unknown hyper-parameters of agent {name!r}: {unknown}; valid: {valid}"
+            )
+    return cls(config, role=role, **kwargs)

@@ -116,6 +116,12 @@ def parse(argv: list[str] | None, description: str | None = None) -> argparse.Na
         help="resume the suite that wrote --out (its plan.json), keeping its finished runs",
     )
     parser.add_argument(
+        "--replan",
+        action="store_true",
+        help="let this command replace the plan of --out by its own (refused otherwise; with "
+        "--resume its finished runs that are in the new plan are kept)",
+    )
+    parser.add_argument(
         "--executor", choices=["serial", "process", "ray"], help="(default: process)"
     )
     parser.add_argument("--workers", type=int, help="parallel workers (default: all cores)")

@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.base import Agent
+from agents.base import Agent, AgentFileError
 from agents.registry import make_agent
 from agents.training import draw_starts
 from baselines.optimal import intercept
@@ -153,7 +153,9 @@ def bound(
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.escape_bound", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("--pursuers", default="pn")
     parser.add_argument("--n-eval", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
@@ -161,6 +163,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = parser.parse_args(argv)
     overrides = config_overrides(parser, args)
     names = [p.strip() for p in args.pursuers.split(",") if p.strip()]
+    if not names or args.n_eval < 1:
+        parser.error("--pursuers must name at least one pursuer, and --n-eval be >= 1")
+    for name in names:  # each named pursuer made once here: a bad one is an error naming it
+        try:
+            pursuer(name, make_config(**overrides))
+        except (ValueError, AgentFileError) as err:
+            parser.error(str(err))
     return bound(names, args.n_eval, args.seed, overrides=overrides)
 
 

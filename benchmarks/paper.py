@@ -356,7 +356,9 @@ def report_markdown(results: dict[str, Any]) -> str:
 def main(argv: list[str] | None = None) -> None:
     import argparse
 
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.paper", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--sensitivity", action="store_true", help="the sigma x terminal table")
     parser.add_argument("--out", default=None)
     parser.add_argument("--seeds", default="1-10", help="e.g. 1-10 or 1,2,3")
@@ -364,7 +366,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--n-eval", type=int, default=500)
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args(argv)
-    seeds = parse_seeds(args.seeds)
+    try:
+        seeds = parse_seeds(args.seeds)
+    except ValueError as err:
+        parser.error(str(err))
+    if args.games is not None and args.games < 0:
+        parser.error("--games must be >= 0")
+    if args.n_eval < 1 or args.workers < 1:
+        parser.error("--n-eval and --workers must be >= 1")
     if args.sensitivity:
         r = sensitivity(
             args.out or "results/paper_sensitivity",

@@ -320,7 +320,10 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     seeds: list[int] = []
     for part in text.split(","):
         lo, _, hi = part.strip().partition("-")
-        seeds += range(int(lo), int(hi) + 1) if hi else [int(lo)]
+        try:
+            seeds += range(int(lo), int(hi) + 1) if hi else [int(lo)]
+        except ValueError:
+            raise ValueError(f"seeds must be integers or ranges like 1-10, got {text!r}") from None
     if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
         raise ValueError(f"seeds must be distinct integers >= 0, got {text!r}")
     return tuple(seeds)

@@ -137,7 +137,9 @@ def evaluation_seconds(n: int, repeats: int, seed: int = 0) -> dict[str, float]:
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+        prog="python -m benchmarks.perf",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--steps", type=int, default=100_000, help="env-steps per run")
     parser.add_argument("--repeats", type=int, default=5, help="runs per env (median)")

@@ -29,7 +29,7 @@ def draw(path: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.picture", description=__doc__)
     parser.add_argument("--out", default="docs/paper_test_start.png")
     print(draw(parser.parse_args(argv).out))
 

@@ -80,7 +80,11 @@ def measure(steps: int = 300_000, seed: int = 0, n_eval: int = 200) -> dict[str,
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.plain_sb3", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.plain_sb3",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     parser.add_argument("--steps", type=int, default=300_000, help="PPO's total timesteps")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--n-eval", type=int, default=200, help="evaluation starts")

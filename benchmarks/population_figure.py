@@ -107,11 +107,17 @@ def plot(summaries: Sequence[dict[str, Any]], path: str | Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> str:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.population_figure", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("folders", nargs="+", help="benchmarks.exploit --population outputs")
     parser.add_argument("--out", required=True, help="the PNG to write")
     args = parser.parse_args(argv)
-    return plot(load(args.folders), args.out)
+    try:
+        runs = load(args.folders)
+    except (OSError, ValueError) as err:
+        parser.error(str(err))
+    return plot(runs, args.out)
 
 
 if __name__ == "__main__":

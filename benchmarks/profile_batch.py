@@ -87,7 +87,9 @@ def _table(
 
 
 def main(argv: list[str] | None = None) -> dict[str, str]:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.profile_batch", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("--arenas", type=int, default=4096)
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument(

@@ -226,13 +226,18 @@ def replace_section(readme: str, text: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> str:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m benchmarks.readme_results", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("folder", type=Path, help="a suite's results folder")
     parser.add_argument("--readme", type=Path, default=Path("README.md"))
     parser.add_argument("--figures", type=Path, default=Path("docs/results"))
     args = parser.parse_args(argv)
-    text = section(args.folder, args.figures, args.readme.parent)
-    updated = replace_section(args.readme.read_text(), text)  # no section: nothing copied
+    try:
+        text = section(args.folder, args.figures, args.readme.parent)
+        updated = replace_section(args.readme.read_text(), text)  # no section: nothing copied
+    except (OSError, ValueError) as err:
+        parser.error(str(err))
     copy_figures(args.folder, args.figures)
     write_bytes_atomic(args.readme, updated.encode())
     print(f"{args.readme}: results section from {args.folder}")

@@ -2,7 +2,7 @@
 scenario's fixed seeded starts, with a report over seeds.
 
     python -m benchmarks.run                       # the default suite
-    python -m benchmarks.run --suite quick         # every agent and scenario, tiny budget
+    python -m benchmarks.run --suite quick         # the paper track's agents, every scenario, tiny budget
     python -m benchmarks.run --suite paper         # the reproduction of the paper
     python -m benchmarks.run --list                # the planned runs, then exit
     python -m benchmarks.run --agents facl,pn --scenarios paper_1v1 --seeds 0,1 --budget 300
@@ -27,8 +27,9 @@ declares the scenario's side in its ``benchmark_roles`` (``agents.base.Agent``).
 A suite writes to ``results/<suite>``; an ad-hoc run (``--agents``, ``--scenarios``,
 ``--seeds`` or ``--budget`` given) to a dated folder of its own (or ``--out``), so it never
 replaces a suite's results. Each folder keeps its plan (``plan.json``): ``--resume`` resumes
-the suite that wrote it; another suite is refused there, and a plan that cannot be read is
-an error (never replaced). One JSON record per run under ``<out>/runs`` (strict JSON, written atomically); a crashed run
+the suite that wrote it; a command that would replace it by another plan (another suite, or
+the same one with other agents, scenarios, seeds, tracks or budgets) is refused unless it
+says ``--replan``, and a plan that cannot be read is an error (never replaced). One JSON record per run under ``<out>/runs`` (strict JSON, written atomically); a crashed run
 is recorded as failed and the sweep goes on. ``--resume`` keeps the valid finished records of
 the same runs (what they compute, wherever the folder is); the shared start sets under
 ``<out>/starts`` are checked before use. ``--suite paper`` honours ``--budget`` and ``--seeds``.
@@ -107,17 +108,40 @@ def _check_folder(out: Path, name: str, previous: dict[str, Any] | None, resume:
         )
 
 
+def _check_replaced(
+    out: Path, existing: dict[str, Any], suite: Suite, runs: list[Any], warn_only: bool
+) -> None:
+    """Refuse a command whose plan would replace the different plan ``out`` holds (its
+    finished runs would be left out of the folder's report and of ``--resume``); with
+    ``warn_only`` (``--list``), say so instead."""
+    if Suite.from_dict(existing["suite_plan"]) == suite:
+        return  # the same suite (its runs follow the registered agents and scenarios)
+    finished = len(list((out / "runs").glob("*.json")))
+    message = (
+        f"{out} holds suite {existing['suite']!r}'s plan ({finished} of its "
+        f"{len(existing.get('runs', []))} runs finished), and this command plans other runs "
+        f"({len(runs)}): running it would replace that plan. Carry the plan on with --out "
+        f"{out} --resume and no --agents, --scenarios, --seeds, --track, --budget or --steps; "
+        "give these runs another --out; or pass --replan to replace the plan (with --resume, "
+        "its finished runs that are in the new plan are kept)"
+    )
+    if warn_only:
+        print(f"note: {message}")
+        return
+    raise SystemExit(message)
+
+
 def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]:
     command = "python -m benchmarks.run " + shlex.join(sys.argv[1:] if argv is None else argv)
     args = parse(argv, __doc__)
     keep_freed_memory()  # batched arenas' temporaries reuse memory (process-wide: opt-in)
-    args.adhoc = is_adhoc(args)
+    args.adhoc = args.adhoc_flags = is_adhoc(args)
     out = _out_folder(args)
     suite = SUITES[args.suite]
     if suite is None:
         return _paper(args, out)
     name = args.suite
-    previous = read_plan(out)
+    previous = existing = read_plan(out)
     if args.report and previous is None:
         raise SystemExit(f"--report: {out / PLAN} not found: no suite wrote {out}")
     if not args.list:
@@ -140,6 +164,9 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
         steps=suite.steps if args.steps is None else args.steps,
     )
     runs, skipped = plan(suite, str(out / "starts"))
+    carry_on = (args.resume or args.report) and not args.adhoc_flags  # the plan as it is
+    if existing is not None and not (carry_on or args.replan):
+        _check_replaced(out, existing, suite, runs, warn_only=args.list)
     if args.list:
         for spec in runs:
             unit = "env-steps" if spec.track == "converged" else "games"

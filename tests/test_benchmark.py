@@ -446,8 +446,37 @@ def test_resume_is_keyed_on_what_runs_compute_not_the_folder_name(
     monkeypatch.chdir(tmp_path / "elsewhere")
     again = bench.main([*FIXED_LAWS, "--out", "../out", "--resume"])  # a copy, named otherwise
     assert {r["run_id"]: r["wall_time_s"] for r in again} == before  # nothing re-run
-    changed = bench.main([*FIXED_LAWS, "--out", "../out", "--resume", "--seeds", "1"])
+    reseeded = [*FIXED_LAWS, "--out", "../out", "--resume", "--seeds", "1"]
+    with pytest.raises(SystemExit, match="would replace that plan"):
+        bench.main(reseeded)  # another plan: only when asked for
+    changed = bench.main([*reseeded, "--replan"])
     assert all(r["spec"]["seed"] == 1 for r in changed)  # another run: computed
+
+
+def test_a_folders_plan_is_not_replaced_by_another_plan_of_its_suite(fixed_sweep, tmp_path, capsys):
+    """The same suite with other agents, seeds or budgets, afresh or resumed, would replace
+    the folder's plan (its other finished runs then out of its report and of --resume): it
+    is refused, the plan left as it was; --list says so; --replan allows it."""
+    out, before = _copy(fixed_sweep, tmp_path)
+    plan = (out / "plan.json").read_text()
+    narrower = [*FIXED_LAWS[:3], "pn", *FIXED_LAWS[4:], "--out", str(out)]
+    for argv in (
+        narrower,
+        [*narrower, "--resume"],
+        [*FIXED_LAWS, "--out", str(out), "--budget", "5"],
+    ):
+        with pytest.raises(SystemExit, match=r"holds suite 'quick'.s plan \(6 of its 6 runs"):
+            bench.main(argv)
+    assert (out / "plan.json").read_text() == plan
+    assert bench.main([*narrower, "--list"]) == []
+    assert "note: " in capsys.readouterr().out and (out / "plan.json").read_text() == plan
+    again = bench.main([*FIXED_LAWS, "--out", str(out)])  # the same plan, run afresh: allowed
+    assert len(again) == 6
+    kept = bench.main([*narrower, "--resume", "--replan"])  # asked for: the finished ones kept
+    assert {r["run_id"]: r["wall_time_s"] for r in kept} == {
+        r["run_id"]: r["wall_time_s"] for r in again if r["spec"]["agent"] == "pn"
+    }
+    assert len(json.loads((out / "plan.json").read_text())["runs"]) == 3
 
 
 def test_a_folder_of_another_suite_or_with_a_broken_plan_is_refused_not_replaced(

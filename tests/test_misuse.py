@@ -217,3 +217,48 @@ def test_sysid_log_with_a_short_row(tmp_path):
     path.write_text("t,u,delta,v,w\n0,1,0,0,0\n0.09,1,0\n")
     with pytest.raises(ValueError, match=r"line 3 is short.*\['v', 'w'\]"):
         read_log(path)
+
+
+def test_an_unknown_keyword_names_the_envs_and_the_views_own_and_the_configs_fields():
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match=r"\['foo'\]; valid: \['config', 'preset'.*'n_pursuers'"):
+        twocars.parallel_env(foo=1)
+    with pytest.raises(ValueError, match=r"\['normalise'\]; valid: \['learner', .*'normalize'"):
+        gym.make("twocars/Pursuer-v0", normalise=True)
+    env = gym.make("twocars/Pursuer-v0", normalize=True, max_cycles=10, finished_agents="keep")
+    assert env.unwrapped.config.max_cycles == 10  # the view's, the env's and the config's
+
+
+def test_an_unknown_hyper_parameter_names_the_agents_own():
+    from agents.registry import make_agent
+
+    with pytest.raises(ValueError, match=r"agent 'pn': \['gian'\]; valid: \['gain', 'pursuit'\]"):
+        make_agent("pn", make_config(), gian=4)
+    assert make_agent("pn", make_config(), gain=4).gain == 4.0
+
+
+@pytest.mark.parametrize(
+    ("module", "argv", "named"),
+    [
+        ("paper", ["--seeds", "abc"], "seeds must be integers or ranges"),
+        ("paper", ["--games", "-1"], "--games must be >= 0"),
+        ("exploit", ["--seeds", "a,b"], "--seeds must be comma-separated integers"),
+        ("exploit", ["--config", "pursuer_turn_rate=0.3"], "--config: options of --population"),
+        ("exploit", ["--first-steps", "10"], "--first-steps: options of --population"),
+        ("escape_bound", ["--pursuers", "pn:gian=2"], "unknown hyper-parameters of agent 'pn'"),
+        ("escape_bound", ["--pursuers", "bogus"], "unknown agent 'bogus'"),
+        ("readme_results", ["no/such/folder"], "no/such/folder"),
+        ("population_figure", ["no/such/folder", "--out", "x.png"], "no/such/folder"),
+    ],
+)
+def test_the_benchmark_commands_name_bad_arguments(module, argv, named, capsys):
+    """A one-line ``error:`` (exit code 2) naming the problem, before any work, not a
+    traceback."""
+    import importlib
+
+    main = importlib.import_module(f"benchmarks.{module}").main
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and named in err and f"python -m benchmarks.{module}" in err

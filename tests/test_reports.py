@@ -228,7 +228,7 @@ def test_each_agent_keeps_one_colour_and_marker():
     assert agent_style("mymodule:MyAgent") == agent_style("mymodule:MyAgent")  # plug-ins too
 
 
-def test_the_readme_results_section_is_generated_from_a_suites_folder(swept, tmp_path):
+def test_the_readme_results_section_is_generated_from_a_suites_folder(swept, tmp_path, capsys):
     from benchmarks import readme_results as rr
 
     out, _ = swept
@@ -249,10 +249,14 @@ def test_the_readme_results_section_is_generated_from_a_suites_folder(swept, tmp
     rr.main([str(out), "--readme", str(readme), "--figures", str(tmp_path / "docs")])
     assert readme.read_text() == written  # regenerating changes nothing
     readme.write_text("no markers\n")
-    with pytest.raises(ValueError, match="no results section"):
-        rr.main([str(out), "--readme", str(readme)])
-    with pytest.raises(FileNotFoundError, match="run the suite first"):
-        rr.main([str(tmp_path / "nothing"), "--readme", str(readme)])
+    for folder, named in (
+        (out, "no results section"),
+        (tmp_path / "nothing", "run the suite first"),
+    ):
+        with pytest.raises(SystemExit):  # a one-line error naming the problem
+            rr.main([str(folder), "--readme", str(readme)])
+        assert named in capsys.readouterr().err
+    assert readme.read_text() == "no markers\n"
 
 
 def test_the_readme_headline_puts_exploitability_beside_the_capture_rate():

@@ -300,3 +300,19 @@ def parse_overrides(pairs: list[str] | tuple[str, ...]) -> dict[str, Any]:
             ) from None
     make_config(**out)  # the values checked, named by field
     return out
+
+
+ENV_KEYWORDS = ("config", "preset", "render_mode", "max_cycles", "start_filter", "finished_agents")
+"""The PettingZoo env's own keyword arguments (``twocars.env``); its others are the
+config's fields."""
+
+
+def check_keywords(given: Any, own: tuple[str, ...] = ENV_KEYWORDS) -> None:
+    """A keyword argument that is neither one of ``own`` nor a config field is a
+    ``ValueError`` naming both lists."""
+    unknown = sorted(set(given) - set(own) - set(FIELDS))
+    if unknown:
+        raise ValueError(
+            f"unknown keyword arguments {unknown}; valid: {list(own)} and the config's "
+            f"fields {list(FIELDS)}"
+        )

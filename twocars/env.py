@@ -11,7 +11,7 @@ from pettingzoo import ParallelEnv
 from twocars import rules
 from twocars.actions import check_action_keys, steering_value
 from twocars.arena import Arena
-from twocars.config import GameConfig, make_config
+from twocars.config import GameConfig, check_keywords, make_config
 from twocars.observation import (
     PACK,
     as_vector,
@@ -146,12 +146,12 @@ class PursuitEvasionEnv(ParallelEnv):
         finished_agents: str = "remove",
         **overrides: Any,
     ) -> None:
+        check_keywords(overrides)
         if finished_agents not in FINISHED_AGENTS:
             raise ValueError(
                 f"finished_agents must be one of {FINISHED_AGENTS}: {finished_agents!r}"
             )
-        if max_cycles is not None:  # a config field like any other: validated there
-            overrides["max_cycles"] = max_cycles
+        overrides |= {} if max_cycles is None else {"max_cycles": max_cycles}  # a config field
         if config is None:
             config = make_config(preset, **overrides)
         elif overrides:

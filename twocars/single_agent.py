@@ -27,7 +27,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from twocars.config import GameConfig
+from twocars.config import ENV_KEYWORDS, GameConfig, check_keywords
 from twocars.env import PursuitEvasionEnv
 from twocars.observation import Normalizer
 from twocars.policies import Policy, default_evader, pure_pursuit
@@ -73,6 +73,7 @@ class SingleAgentView(gym.Env):
         normalize: bool = False,
         **kwargs: Any,
     ) -> None:
+        check_keywords(kwargs, ("learner", "policies", "normalize", *ENV_KEYWORDS))
         self.game = PursuitEvasionEnv(config, render_mode=render_mode, **kwargs)
         self.policies = scripted_policies(self.game.config, learner, policies)
         self.learner = learner
