@@ -2,7 +2,7 @@
 scenario's fixed seeded starts, with a report over seeds.
 
     python -m benchmarks.run                       # the default suite
-    python -m benchmarks.run --suite quick         # the paper track's agents, every scenario, tiny budget
+    python -m benchmarks.run --suite quick         # the paper track's agents, tiny budget
     python -m benchmarks.run --suite paper         # the reproduction of the paper
     python -m benchmarks.run --list                # the planned runs, then exit
     python -m benchmarks.run --agents facl,pn --scenarios paper_1v1 --seeds 0,1 --budget 300
@@ -29,8 +29,9 @@ A suite writes to ``results/<suite>``; an ad-hoc run (``--agents``, ``--scenario
 replaces a suite's results. Each folder keeps its plan (``plan.json``): ``--resume`` resumes
 the suite that wrote it; a command that would replace it by another plan (another suite, or
 the same one with other agents, scenarios, seeds, tracks or budgets) is refused unless it
-says ``--replan``, and a plan that cannot be read is an error (never replaced). One JSON record per run under ``<out>/runs`` (strict JSON, written atomically); a crashed run
-is recorded as failed and the sweep goes on. ``--resume`` keeps the valid finished records of
+says ``--replan``, and a plan that cannot be read is an error (never replaced). One JSON
+record per run under ``<out>/runs`` (strict JSON, written atomically); a crashed run is
+recorded as failed and the sweep goes on. ``--resume`` keeps the valid finished records of
 the same runs (what they compute, wherever the folder is); the shared start sets under
 ``<out>/starts`` are checked before use. ``--suite paper`` honours ``--budget`` and ``--seeds``.
 ``--executor process`` (default) uses local processes (they end with the sweep, even when it
@@ -135,7 +136,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
     command = "python -m benchmarks.run " + shlex.join(sys.argv[1:] if argv is None else argv)
     args = parse(argv, __doc__)
     keep_freed_memory()  # batched arenas' temporaries reuse memory (process-wide: opt-in)
-    args.adhoc = args.adhoc_flags = is_adhoc(args)
+    args.adhoc = changed = is_adhoc(args)  # (a resumed ad-hoc plan stays ad hoc, below)
     out = _out_folder(args)
     suite = SUITES[args.suite]
     if suite is None:
@@ -164,7 +165,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
         steps=suite.steps if args.steps is None else args.steps,
     )
     runs, skipped = plan(suite, str(out / "starts"))
-    carry_on = (args.resume or args.report) and not args.adhoc_flags  # the plan as it is
+    carry_on = (args.resume or args.report) and not changed  # the folder's plan as it is
     if existing is not None and not (carry_on or args.replan):
         _check_replaced(out, existing, suite, runs, warn_only=args.list)
     if args.list:

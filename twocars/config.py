@@ -11,6 +11,7 @@ import ast
 import dataclasses
 import math
 import numbers
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -307,7 +308,7 @@ ENV_KEYWORDS = ("config", "preset", "render_mode", "max_cycles", "start_filter",
 config's fields."""
 
 
-def check_keywords(given: Any, own: tuple[str, ...] = ENV_KEYWORDS) -> None:
+def check_keywords(given: Iterable[str], own: tuple[str, ...] = ENV_KEYWORDS) -> None:
     """A keyword argument that is neither one of ``own`` nor a config field is a
     ``ValueError`` naming both lists."""
     unknown = sorted(set(given) - set(own) - set(FIELDS))
