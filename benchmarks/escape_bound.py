@@ -165,9 +165,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     names = [p.strip() for p in args.pursuers.split(",") if p.strip()]
     if not names or args.n_eval < 1:
         parser.error("--pursuers must name at least one pursuer, and --n-eval be >= 1")
+    config = make_config(**overrides)
     for name in names:  # each named pursuer made once here: a bad one is an error naming it
         try:
-            pursuer(name, make_config(**overrides))
+            pursuer(name, config)
         except (ValueError, AgentFileError) as err:
             parser.error(str(err))
     return bound(names, args.n_eval, args.seed, overrides=overrides)

@@ -94,28 +94,18 @@ def read_plan(out: Path) -> dict[str, Any] | None:
 
 
 def _check_folder(out: Path, name: str, previous: dict[str, Any] | None, resume: bool) -> None:
-    """Refuse to run a suite over another suite's folder (its plan would be replaced); say
-    when ``--resume`` finds nothing to resume."""
-    if previous is None:
-        if resume:
-            print(f"--resume: no {PLAN} in {out}: running suite {name} there from the start")
-        return
-    if not resume and previous["suite"] != name:
-        finished = len(list((out / "runs").glob("*.json")))
-        raise SystemExit(
-            f"{out} holds suite {previous['suite']!r}'s plan ({finished} of its "
-            f"{len(previous.get('runs', []))} runs finished): carry it on with --out {out} "
-            f"--resume, or give suite {name!r} another --out"
-        )
+    """Say when ``--resume`` finds nothing to resume (another plan there: ``_check_replaced``)."""
+    if previous is None and resume:
+        print(f"--resume: no {PLAN} in {out}: running suite {name} there from the start")
 
 
 def _check_replaced(
-    out: Path, existing: dict[str, Any], suite: Suite, runs: list[Any], warn_only: bool
+    out: Path, existing: dict[str, Any], name: str, suite: Suite, runs: list[Any], warn_only: bool
 ) -> None:
-    """Refuse a command whose plan would replace the different plan ``out`` holds (its
-    finished runs would be left out of the folder's report and of ``--resume``); with
-    ``warn_only`` (``--list``), say so instead."""
-    if Suite.from_dict(existing["suite_plan"]) == suite:
+    """Refuse a command whose plan would replace the different plan ``out`` holds (another
+    suite's, or its own changed: its finished runs would be left out of the folder's report
+    and of ``--resume``); with ``warn_only`` (``--list``), say so instead."""
+    if existing["suite"] == name and Suite.from_dict(existing["suite_plan"]) == suite:
         return  # the same suite (its runs follow the registered agents and scenarios)
     finished = len(list((out / "runs").glob("*.json")))
     message = (
@@ -167,7 +157,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]] | dict[str, Any]
     runs, skipped = plan(suite, str(out / "starts"))
     carry_on = (args.resume or args.report) and not changed  # the folder's plan as it is
     if existing is not None and not (carry_on or args.replan):
-        _check_replaced(out, existing, suite, runs, warn_only=args.list)
+        _check_replaced(out, existing, name, suite, runs, warn_only=args.list)
     if args.list:
         for spec in runs:
             unit = "env-steps" if spec.track == "converged" else "games"

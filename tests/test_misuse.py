@@ -226,6 +226,13 @@ def test_an_unknown_keyword_names_the_envs_and_the_views_own_and_the_configs_fie
         twocars.parallel_env(foo=1)
     with pytest.raises(ValueError, match=r"\['normalise'\]; valid: \['learner', .*'normalize'"):
         gym.make("twocars/Pursuer-v0", normalise=True)
+    import inspect
+
+    from twocars.config import ENV_KEYWORDS
+    from twocars.env import PursuitEvasionEnv
+
+    named = inspect.signature(PursuitEvasionEnv.__init__).parameters
+    assert tuple(k for k in named if k not in ("self", "overrides")) == ENV_KEYWORDS
     env = gym.make("twocars/Pursuer-v0", normalize=True, max_cycles=10, finished_agents="keep")
     assert env.unwrapped.config.max_cycles == 10  # the view's, the env's and the config's
 
